@@ -1,0 +1,2 @@
+//! The hire command line as a library.
+pub fn main() {}

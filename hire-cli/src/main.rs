@@ -1,0 +1,3 @@
+fn main() {
+    hire_cli::main()
+}

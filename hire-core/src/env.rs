@@ -1,0 +1,82 @@
+//! Vector environments and their registry.
+
+use serde::{Deserialize, Serialize};
+
+use crate::space::{ActionSpace, ObsRef, ObsSpace};
+use crate::Result;
+
+/// Statistics of one finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStats {
+    /// Which env of the batch.
+    pub env: usize,
+    /// Undiscounted extrinsic return.
+    pub ret: f64,
+    pub length: u64,
+    /// Whether the episode reached the task's goal.
+    pub success: bool,
+}
+
+/// A batch of `N` environments stepped together, with auto-reset in the same step.
+///
+/// After [`step`](Self::step): [`obs`](Self::obs) is what to act on next (the reset observation
+/// where an episode ended), [`final_obs`](Self::final_obs) is the true next observation of the
+/// transition just made (the last one of an ended episode).
+pub trait VecEnv: Send {
+    fn num_envs(&self) -> usize;
+    fn obs_space(&self) -> ObsSpace;
+    fn action_space(&self) -> ActionSpace;
+    /// Reset all envs; env `i` is seeded with `seed + i`.
+    fn reset(&mut self, seed: u64) -> Result<()>;
+    /// Step all envs with one action each.
+    fn step(&mut self, actions: &[u32]) -> Result<()>;
+    /// Current observations, `N * obs_len`.
+    fn obs(&self) -> ObsRef<'_>;
+    /// Next observations of the last transition, `N * obs_len`.
+    fn final_obs(&self) -> ObsRef<'_>;
+    /// Rewards of the last step.
+    fn rewards(&self) -> &[f32];
+    fn terminated(&self) -> &[bool];
+    fn truncated(&self) -> &[bool];
+    /// Episodes that ended in the last step.
+    fn finished(&self) -> &[EpisodeStats];
+    /// RGB frame (`h, w, rgb bytes`) of env `i`'s full view, if the env can render.
+    fn render(&self, _env: usize, _tile: usize) -> Option<(usize, usize, Vec<u8>)> {
+        None
+    }
+}
+
+/// Options for building a vector env.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EnvOptions {
+    pub num_envs: usize,
+    /// Full-grid (fully observable) observations instead of the agent's view, where supported.
+    pub fully_observable: bool,
+    /// Family-specific extras.
+    pub extra: serde_json::Value,
+}
+
+impl Default for EnvOptions {
+    fn default() -> Self {
+        Self { num_envs: 1, fully_observable: false, extra: serde_json::Value::Null }
+    }
+}
+
+/// A registered environment family (e.g. MiniGrid's KeyCorridor).
+#[derive(Debug)]
+pub struct EnvFamily {
+    /// Family name, unique (e.g. `"minigrid/KeyCorridor"`).
+    pub name: &'static str,
+    pub summary: &'static str,
+    pub crate_name: &'static str,
+    /// Name of the PPO preset this family uses by default (`minigrid`, `procgen`, `ale5`).
+    pub preset: &'static str,
+    /// Example / known ids (for listings and "did you mean").
+    pub known_ids: fn() -> Vec<String>,
+    /// Does this family accept the id? (Sizes may come from the id.)
+    pub accepts: fn(&str) -> bool,
+    /// Build the vector env; errors say what was wrong with the id or options.
+    pub build: fn(&str, &EnvOptions) -> Result<Box<dyn VecEnv>>,
+}
+
+inventory::collect!(EnvFamily);

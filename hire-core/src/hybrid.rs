@@ -1,0 +1,245 @@
+//! A spec put together: reward modules plus a fusion tree, as one hook for the RL loop.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::fusion::Fusion;
+use crate::registry;
+use crate::reward::{IntrinsicReward, RewardContext, UpdateStats};
+use crate::rollout::{RewardMatrix, Rollout, Transition};
+use crate::space::ObsRef;
+use crate::spec::Spec;
+use crate::{Error, Result};
+
+/// Statistics of one reward component in one rollout (before fusion).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ComponentStats {
+    pub name: String,
+    pub mean: f32,
+    pub std: f32,
+    pub update: UpdateStats,
+}
+
+/// What the hook hands back to the RL loop per rollout.
+#[derive(Debug, Clone)]
+pub struct HookOutput {
+    /// Fused intrinsic rewards `f(I_1..I_n)`, `T x N`, before `beta`.
+    pub fused: RewardMatrix,
+    pub components: Vec<ComponentStats>,
+    /// Seconds spent in `compute` and in `update` of the modules.
+    pub compute_s: f64,
+    pub update_s: f64,
+}
+
+/// The intrinsic-reward side of an RL loop. PPO talks to this and knows nothing of specific rewards.
+pub trait RewardHook: Send {
+    /// True when there is no intrinsic reward at all.
+    fn is_extrinsic(&self) -> bool;
+    /// Names of the reward components, in order.
+    fn component_names(&self) -> Vec<String>;
+    /// After every vector-env step.
+    fn watch(&mut self, step: &Transition<'_>) -> Result<()>;
+    /// Whether any module wants the random-action observation warm-up.
+    fn wants_obs_warmup(&self) -> bool;
+    /// Feed warm-up observations.
+    fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()>;
+    /// Compute (with the rollout's networks), then update every module, then fuse.
+    fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput>;
+    fn save(&self, dir: &Path) -> Result<()>;
+    fn load(&mut self, dir: &Path) -> Result<()>;
+}
+
+enum Node {
+    Leaf(usize),
+    Fuse { name: String, fusion: Box<dyn Fusion>, weights: Vec<f32>, children: Vec<Node> },
+}
+
+/// Reward modules and the fusion tree of a [`Spec`].
+pub struct HybridReward {
+    spec: Spec,
+    modules: Vec<Box<dyn IntrinsicReward>>,
+    root: Option<Node>,
+}
+
+impl std::fmt::Debug for HybridReward {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HybridReward").field("spec", &self.spec.to_string()).finish()
+    }
+}
+
+/// Merge `overrides` into `base` (objects key by key), rejecting keys `base` does not have.
+pub fn merge_config(what: &str, base: &mut serde_json::Value, overrides: &serde_json::Value) -> Result<()> {
+    use serde_json::Value;
+    match (base, overrides) {
+        (_, Value::Null) => Ok(()),
+        (Value::Object(b), Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge_config(&format!("{what}.{k}"), slot, v)?,
+                    Some(slot) => *slot = v.clone(),
+                    None => {
+                        let keys: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
+                        let near = registry::closest(k, keys.iter().copied(), 3);
+                        return Err(Error::Config(format!(
+                            "unknown key `{k}` for {what}; did you mean {}?",
+                            registry::quote(&near)
+                        )));
+                    }
+                }
+            }
+            Ok(())
+        }
+        (b, o) => {
+            *b = o.clone();
+            Ok(())
+        }
+    }
+}
+
+impl HybridReward {
+    /// Build every module of `spec` from the registry. `overrides` maps a reward name to config
+    /// fields that replace its defaults. Module `k` gets seed `ctx.seed + 1000 * (k + 1)`.
+    pub fn build(spec: &Spec, ctx: &RewardContext, overrides: &BTreeMap<String, serde_json::Value>) -> Result<Self> {
+        for name in overrides.keys() {
+            if !spec.rewards().iter().any(|r| r == name) {
+                registry::reward(name)?;
+            }
+        }
+        let mut names: Vec<String> = Vec::new();
+        for r in spec.rewards() {
+            if !names.iter().any(|n| n == r) {
+                names.push(r.to_string());
+            }
+        }
+        let mut modules = Vec::new();
+        for (k, name) in names.iter().enumerate() {
+            let entry = registry::reward(name)?;
+            let mut cfg = (entry.default_config)();
+            if let Some(o) = overrides.get(name) {
+                merge_config(&format!("reward `{name}`"), &mut cfg, o)?;
+            }
+            let mut c = ctx.clone();
+            c.seed = ctx.seed.wrapping_add(1000 * (k as u64 + 1));
+            modules.push((entry.build)(&c, &cfg)?);
+        }
+        let root = Self::node(spec, &names)?;
+        Ok(Self { spec: spec.clone(), modules, root })
+    }
+
+    fn node(spec: &Spec, names: &[String]) -> Result<Option<Node>> {
+        Ok(match spec {
+            Spec::Extrinsic => None,
+            Spec::Reward(r) => Some(Node::Leaf(names.iter().position(|n| n == r).unwrap_or(0))),
+            Spec::Fuse { strategy, members } => {
+                let entry = registry::find_fusion(strategy)
+                    .ok_or_else(|| Error::Unknown(format!("fusion `{strategy}` is not registered in this binary")))?;
+                let mut children = Vec::new();
+                for m in members {
+                    match Self::node(&m.spec, names)? {
+                        Some(n) => children.push(n),
+                        None => return Err(Error::Invalid("`extrinsic` cannot be a fusion member".into())),
+                    }
+                }
+                Some(Node::Fuse {
+                    name: entry.name.to_string(),
+                    fusion: (entry.build)(),
+                    weights: members.iter().map(|m| m.weight).collect(),
+                    children,
+                })
+            }
+        })
+    }
+
+    /// The spec this was built from.
+    pub fn spec(&self) -> &Spec {
+        &self.spec
+    }
+
+    /// Direct access to the modules (tests, benchmarks).
+    pub fn modules_mut(&mut self) -> &mut [Box<dyn IntrinsicReward>] {
+        &mut self.modules
+    }
+
+    fn eval(node: &Node, parts: &[RewardMatrix], t0: u64) -> Result<RewardMatrix> {
+        match node {
+            Node::Leaf(i) => Ok(parts[*i].clone()),
+            Node::Fuse { name, fusion, weights, children } => {
+                let inputs = children.iter().map(|c| Self::eval(c, parts, t0)).collect::<Result<Vec<_>>>()?;
+                let refs: Vec<&RewardMatrix> = inputs.iter().collect();
+                let out = fusion.fuse(&refs, weights, t0)?;
+                if !out.is_finite() {
+                    return Err(Error::NonFinite(format!("fusion {name}")));
+                }
+                Ok(out)
+            }
+        }
+    }
+}
+
+impl RewardHook for HybridReward {
+    fn is_extrinsic(&self) -> bool {
+        self.root.is_none()
+    }
+
+    fn component_names(&self) -> Vec<String> {
+        self.modules.iter().map(|m| m.name().to_string()).collect()
+    }
+
+    fn watch(&mut self, step: &Transition<'_>) -> Result<()> {
+        self.modules.iter_mut().try_for_each(|m| m.watch(step))
+    }
+
+    fn wants_obs_warmup(&self) -> bool {
+        self.modules.iter().any(|m| m.wants_obs_warmup())
+    }
+
+    fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()> {
+        self.modules.iter_mut().filter(|m| m.wants_obs_warmup()).try_for_each(|m| m.warmup(obs, count))
+    }
+
+    fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput> {
+        let mut parts = Vec::with_capacity(self.modules.len());
+        let mut components = Vec::with_capacity(self.modules.len());
+        let (mut compute_s, mut update_s) = (0.0, 0.0);
+        for m in self.modules.iter_mut() {
+            let t = std::time::Instant::now();
+            let r = m.compute(rollout)?;
+            compute_s += t.elapsed().as_secs_f64();
+            if r.steps != rollout.num_steps || r.envs != rollout.num_envs {
+                return Err(Error::reward(m.name(), format!("returned {}x{}, expected {}x{}", r.steps, r.envs, rollout.num_steps, rollout.num_envs)));
+            }
+            if !r.is_finite() {
+                return Err(Error::NonFinite(format!("reward {}", m.name())));
+            }
+            let t = std::time::Instant::now();
+            let update = m.update(rollout)?;
+            update_s += t.elapsed().as_secs_f64();
+            components.push(ComponentStats { name: m.name().to_string(), mean: r.mean(), std: r.std(), update });
+            parts.push(r);
+        }
+        let fused = match &self.root {
+            None => RewardMatrix::zeros(rollout.num_steps, rollout.num_envs),
+            Some(node) => Self::eval(node, &parts, rollout.t0)?,
+        };
+        Ok(HookOutput { fused, components, compute_s, update_s })
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        for m in &self.modules {
+            let d = dir.join(m.name());
+            std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
+            m.save(&d)?;
+        }
+        Ok(())
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        for m in self.modules.iter_mut() {
+            let d = dir.join(m.name());
+            m.load(&d)?;
+        }
+        Ok(())
+    }
+}
