@@ -2,8 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::space::{ActionSpace, ObsRef, ObsSpace};
 use crate::Result;
+use crate::space::{ActionSpace, ObsRef, ObsSpace};
 
 /// Statistics of one finished episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

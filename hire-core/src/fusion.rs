@@ -1,7 +1,7 @@
 //! Fusion strategies: n reward matrices in, one out.
 
-use crate::rollout::RewardMatrix;
 use crate::Result;
+use crate::rollout::RewardMatrix;
 
 /// A fusion strategy `f(I_1..I_n)`.
 pub trait Fusion: Send + Sync {

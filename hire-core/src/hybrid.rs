@@ -208,7 +208,10 @@ impl RewardHook for HybridReward {
             let r = m.compute(rollout)?;
             compute_s += t.elapsed().as_secs_f64();
             if r.steps != rollout.num_steps || r.envs != rollout.num_envs {
-                return Err(Error::reward(m.name(), format!("returned {}x{}, expected {}x{}", r.steps, r.envs, rollout.num_steps, rollout.num_envs)));
+                return Err(Error::reward(
+                    m.name(),
+                    format!("returned {}x{}, expected {}x{}", r.steps, r.envs, rollout.num_steps, rollout.num_envs),
+                ));
             }
             if !r.is_finite() {
                 return Err(Error::NonFinite(format!("reward {}", m.name())));

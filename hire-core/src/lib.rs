@@ -32,7 +32,7 @@ pub use error::{Error, Result};
 pub use fusion::{Fusion, FusionEntry};
 pub use hybrid::{HybridReward, RewardHook};
 pub use reward::{Device, IntrinsicReward, RewardContext, RewardEntry, UpdateStats};
-pub use rollout::{Rollout, RewardMatrix, Transition};
+pub use rollout::{RewardMatrix, Rollout, Transition};
 pub use space::{ActionSpace, ObsData, ObsRef, ObsSpace};
 pub use spec::Spec;
 

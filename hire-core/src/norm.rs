@@ -157,11 +157,8 @@ mod tests {
 
     #[test]
     fn running_stats_match_two_pass_over_concatenation() {
-        let batches: Vec<Vec<f32>> = vec![
-            vec![1.0, 2.0, 3.0, 4.0],
-            vec![10.0, -2.0, 0.5],
-            vec![7.0, 7.0, 7.0, 7.0, 7.0, 1.0],
-        ];
+        let batches: Vec<Vec<f32>> =
+            vec![vec![1.0, 2.0, 3.0, 4.0], vec![10.0, -2.0, 0.5], vec![7.0, 7.0, 7.0, 7.0, 7.0, 1.0]];
         let mut rms = RunningMeanStd::new(1);
         for b in &batches {
             rms.update(b);

@@ -87,9 +87,9 @@ pub fn closest<'a>(query: &str, candidates: impl IntoIterator<Item = &'a str>, k
 
 /// Find a reward by code or name (case-insensitive).
 pub fn find_reward(key: &str) -> Option<&'static RewardEntry> {
-    inventory::iter::<RewardEntry>.into_iter().find(|r| {
-        r.name.eq_ignore_ascii_case(key) || r.code.is_some_and(|c| c.eq_ignore_ascii_case(key))
-    })
+    inventory::iter::<RewardEntry>
+        .into_iter()
+        .find(|r| r.name.eq_ignore_ascii_case(key) || r.code.is_some_and(|c| c.eq_ignore_ascii_case(key)))
 }
 
 /// Find a fusion by code or name (case-insensitive).
@@ -104,7 +104,10 @@ pub fn reward(key: &str) -> Result<&'static RewardEntry> {
     find_reward(key).ok_or_else(|| {
         let names: Vec<&str> = rewards().iter().map(|r| r.name).collect();
         let near = closest(key, names.iter().copied(), 3);
-        Error::Unknown(format!("unknown reward `{key}`; did you mean {}? (`hire list rewards` shows all)", quote(&near)))
+        Error::Unknown(format!(
+            "unknown reward `{key}`; did you mean {}? (`hire list rewards` shows all)",
+            quote(&near)
+        ))
     })
 }
 

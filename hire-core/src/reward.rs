@@ -4,9 +4,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::Result;
 use crate::rollout::{RewardMatrix, Rollout, Transition};
 use crate::space::{ActionSpace, ObsRef, ObsSpace};
-use crate::Result;
 
 /// Where networks run. Backends map it to their own device type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

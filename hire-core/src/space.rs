@@ -139,10 +139,9 @@ impl ObsData {
         match (self, src) {
             (ObsData::U8(d), ObsRef::U8(s)) => d[start..start + s.len()].copy_from_slice(s),
             (ObsData::F32(d), ObsRef::F32(s)) => d[start..start + s.len()].copy_from_slice(s),
-            (ObsData::F32(d), ObsRef::U8(s)) => d[start..start + s.len()]
-                .iter_mut()
-                .zip(s)
-                .for_each(|(o, &x)| *o = x as f32),
+            (ObsData::F32(d), ObsRef::U8(s)) => {
+                d[start..start + s.len()].iter_mut().zip(s).for_each(|(o, &x)| *o = x as f32)
+            }
             (ObsData::U8(_), ObsRef::F32(_)) => panic!("cannot store f32 observations in a u8 buffer"),
         }
     }

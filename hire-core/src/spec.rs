@@ -201,7 +201,11 @@ impl<'a> Parser<'a> {
         self.skip_ws();
         if self.pos < self.src.len() {
             let c = self.peek().unwrap_or(' ');
-            let msg = if c == ')' { "unbalanced `)`: no `(` opens it".to_string() } else { format!("unexpected `{c}` after the end of the spec") };
+            let msg = if c == ')' {
+                "unbalanced `)`: no `(` opens it".to_string()
+            } else {
+                format!("unexpected `{c}` after the end of the spec")
+            };
             return Err(self.err(self.pos, msg));
         }
         Ok(spec)
@@ -213,13 +217,20 @@ impl<'a> Parser<'a> {
         let digits = chars.as_str();
         let fusion = registry::find_fusion(&letter).ok_or_else(|| self.unknown_strategy(&letter, at))?;
         let n: usize = digits.parse().map_err(|_| {
-            self.err(at + letter.len(), format!("`HIRE-{letter}` needs a number of rewards, e.g. `HIRE-{}3`", fusion.code))
+            self.err(
+                at + letter.len(),
+                format!("`HIRE-{letter}` needs a number of rewards, e.g. `HIRE-{}3`", fusion.code),
+            )
         })?;
         let paper = paper_rewards();
         if n > paper.len() {
             return Err(self.err(
                 at + letter.len(),
-                format!("HIRE-{}{n} asks for {n} rewards but only {} paper rewards are registered", fusion.code, paper.len()),
+                format!(
+                    "HIRE-{}{n} asks for {n} rewards but only {} paper rewards are registered",
+                    fusion.code,
+                    paper.len()
+                ),
             ));
         }
         Ok(match n {
@@ -268,7 +279,10 @@ impl<'a> Parser<'a> {
                 {
                     return Err(self.err(
                         wpos,
-                        format!("weights are only allowed in Summation `S(...)`, not in `{}` ({})", fusion.code, fusion.name),
+                        format!(
+                            "weights are only allowed in Summation `S(...)`, not in `{}` ({})",
+                            fusion.code, fusion.name
+                        ),
                     ));
                 }
                 let spec = self.parse_expr()?;
@@ -290,7 +304,9 @@ impl<'a> Parser<'a> {
                 if let Spec::Reward(r) = &m.spec
                     && members[..i].iter().any(|o| o.spec == m.spec)
                 {
-                    return Err(self.err(member_pos[i], format!("reward `{r}` appears twice in one `{}` call", fusion.code)));
+                    return Err(
+                        self.err(member_pos[i], format!("reward `{r}` appears twice in one `{}` call", fusion.code))
+                    );
                 }
             }
             Ok(Spec::Fuse { strategy: fusion.code.to_string(), members })
@@ -303,7 +319,10 @@ impl<'a> Parser<'a> {
                 None => {
                     let names: Vec<&str> = registry::rewards().iter().flat_map(|r| [r.name]).collect();
                     let near = closest(name, names.iter().copied(), 2);
-                    Err(self.err(start, format!("unknown reward `{name}`; did you mean {}? (`hire list rewards`)", quote(&near))))
+                    Err(self.err(
+                        start,
+                        format!("unknown reward `{name}`; did you mean {}? (`hire list rewards`)", quote(&near)),
+                    ))
                 }
             }
         }
@@ -315,7 +334,13 @@ impl<'a> Parser<'a> {
         let start = self.pos;
         let bytes = self.src.as_bytes();
         let mut end = start;
-        while end < bytes.len() && (bytes[end].is_ascii_digit() || bytes[end] == b'.' || bytes[end] == b'e' || bytes[end] == b'-' || bytes[end] == b'+') {
+        while end < bytes.len()
+            && (bytes[end].is_ascii_digit()
+                || bytes[end] == b'.'
+                || bytes[end] == b'e'
+                || bytes[end] == b'-'
+                || bytes[end] == b'+')
+        {
             end += 1;
         }
         if end == start || !bytes[start].is_ascii_digit() && bytes[start] != b'.' {
