@@ -1,2 +1,83 @@
-//! The hire command line as a library.
-pub fn main() {}
+//! The `hire` command line, as a library so that a user's own binary can link extra plugins and
+//! reuse the whole CLI:
+//!
+//! ```no_run
+//! use my_reward_crate as _; // links the plugin's registrations (the inventory linking rule)
+//! fn main() { hire_cli::main() }
+//! ```
+//! (`my_reward_crate` stands for your crate.)
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use hire_core::Error;
+
+// The built-in plugins: naming them here links their registrations into every consumer of hire-cli.
+use hire_envs as _;
+use hire_fusion as _;
+use hire_rewards as _;
+
+mod cmd_list;
+mod cmd_spec;
+
+/// hire: hybrid intrinsic rewards for reinforcement learning.
+#[derive(Debug, Parser)]
+#[command(name = "hire", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List what is registered in this binary: rewards, fusions, envs.
+    List(cmd_list::ListArgs),
+    /// Parse a spec and show its canonical form and members, or a family's candidates.
+    Spec(cmd_spec::SpecArgs),
+}
+
+/// A command failure with its exit status: 2 for bad input (nothing was run), 1 otherwise.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: u8,
+    pub message: String,
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        let code = match e {
+            Error::Spec { .. } | Error::Unknown(_) | Error::Config(_) | Error::Registry(_) => 2,
+            _ => 1,
+        };
+        Failure { code, message: e.to_string() }
+    }
+}
+
+impl Failure {
+    /// A bad-input failure (exit 2).
+    pub fn usage(message: impl Into<String>) -> Self {
+        Failure { code: 2, message: message.into() }
+    }
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> Result<(), Failure> {
+    hire_core::registry::validate()?;
+    match cli.command {
+        Command::List(a) => cmd_list::run(a),
+        Command::Spec(a) => cmd_spec::run(a),
+    }
+}
+
+/// Entry point: parse `std::env::args`, run, print errors as one line on stderr.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}

@@ -135,7 +135,7 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
 /// `a`, `b` or `c` rendering.
 pub fn quote(names: &[&str]) -> String {
     match names.len() {
-        0 => "nothing".into(),
+        0 => "a registered name (none is registered in this binary)".into(),
         1 => format!("`{}`", names[0]),
         _ => {
             let (last, rest) = names.split_last().unwrap_or((&"", &[]));
