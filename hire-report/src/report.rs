@@ -1,0 +1,825 @@
+//! `hire report DIR`: the paper's analysis over a directory of finished runs.
+//!
+//! Runs are read from `DIR/<env>/<spec dir>/seed<S>/summary.json` ([`RunSummary`]); a run's final
+//! score is its `return_mean` (mean return over its last 100 episodes). The report writes, under
+//! the output directory, Markdown and CSV tables in `tables/`, PNG and SVG plots in `plots/`, and
+//! one `report.md` linking them:
+//!
+//! - per env: every candidate's final score (mean and standard error over seeds) and its rank
+//!   (the paper's Appendix C rankings), with a ranking plot;
+//! - per strategy: IQM with 95% stratified-bootstrap intervals over envs and seeds of the
+//!   normalised scores (the strategy-level figure). A strategy's "runs" in an env are all
+//!   (candidate, seed) pairs of its fused candidates (HIRE-2..4, eleven candidates with four
+//!   rewards), as the paper's "each strategy corresponds to eleven reward candidates"; singles
+//!   ("Baseline") and extrinsic are shown beside them;
+//! - the proportion of each strategy in the top 1/5/10/20 candidates per env (the paper's tables:
+//!   counts over all envs divided by k times the number of envs), and the best candidate per env;
+//! - the quantity-level comparison: HIRE-1..4 grouped by the number of fused rewards over all
+//!   strategies, IQM with intervals, per strategy, and the CDF of normalised run scores;
+//! - SPS by number of fused rewards (the compute-efficiency figure).
+//!
+//! # Normalisation
+//! Scores are normalised per env before aggregation across envs ([`Normalization`]). The default,
+//! min-max, maps the lowest run score of any candidate in that env to 0 and the highest to 1;
+//! if every score of an env is equal they all map to 0. Given bounds `(lo, hi)` map `lo` to 0 and
+//! `hi` to 1 (scores outside fall outside [0, 1]); envs without bounds fall back to min-max with a
+//! warning. Rankings and per-env tables use raw scores.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+use crate::fsutil::write_atomic;
+use crate::plot::{self, Bar, BarChart, LineChart};
+use crate::stats::{self, ScoreMatrix, aggregate_intervals, std_err};
+use crate::{Error, Result};
+
+/// The `summary.json` that `hire run` writes at the end of a run (and on Ctrl-C).
+///
+/// Non-finite numbers are written as JSON `null` (serde_json's behaviour) and read back as NaN.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Canonical spec (`C(N,R,I)`).
+    pub spec: String,
+    pub env: String,
+    pub seed: u64,
+    /// Environment steps done.
+    pub steps: u64,
+    pub wall_s: f64,
+    /// Steps per second over the run.
+    pub sps: f64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Mean return over the last 100 episodes (NaN / null when none finished): the final score.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub return_mean: f64,
+    /// Success rate over the last 100 episodes.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub success_rate: f64,
+    /// Per intrinsic component (registry name), its mean reward over the run.
+    #[serde(default, deserialize_with = "map_f64_or_nan")]
+    pub components: BTreeMap<String, f64>,
+    /// `complete`, `interrupted` or `failed`, when the writer says.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub status: Option<String>,
+    /// Why the run stopped early (e.g. the component that produced non-finite values).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub num_envs: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<u64>,
+    /// Unsupervised mode: steps of the intrinsic-only phase.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrain_steps: Option<u64>,
+    /// Unsupervised mode: steps of the extrinsic-only phase.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finetune_steps: Option<u64>,
+    /// Any further fields, kept as they are.
+    #[serde(default, flatten)]
+    pub extra: BTreeMap<String, serde_json::Value>,
+}
+
+fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+fn map_f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<BTreeMap<String, f64>, D::Error> {
+    let m = BTreeMap::<String, Option<f64>>::deserialize(d)?;
+    Ok(m.into_iter().map(|(k, v)| (k, v.unwrap_or(f64::NAN))).collect())
+}
+
+impl RunSummary {
+    /// Read and parse a summary.json.
+    pub fn read(path: &Path) -> Result<RunSummary> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        serde_json::from_str(&text).map_err(|e| Error::Invalid(format!("{}: not a run summary: {e}", path.display())))
+    }
+
+    /// Write as pretty JSON, atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(Error::backend)?;
+        write_atomic(path, text.as_bytes())
+    }
+}
+
+/// Per-env score normalisation before aggregating across envs.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Normalization {
+    /// Min-max over all run scores of the env's candidates (default).
+    #[default]
+    MinMax,
+    /// Given `(lo, hi)` per env id: `(s - lo) / (hi - lo)`.
+    Bounds(BTreeMap<String, (f64, f64)>),
+    /// Raw scores (only meaningful when envs share a scale).
+    None,
+}
+
+/// Options of [`write_report`].
+#[derive(Debug, Clone)]
+pub struct ReportOptions {
+    pub normalization: Normalization,
+    /// Bootstrap repetitions (rliable's default is 50,000).
+    pub reps: usize,
+    /// Bootstrap seed.
+    pub seed: u64,
+    /// The k of the top-k proportion table.
+    pub top_k: Vec<usize>,
+    /// Font for plot text; see the `plot` module for the search order.
+    pub font: Option<PathBuf>,
+    /// Draw text in plots (when a font is available).
+    pub plot_text: bool,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        ReportOptions {
+            normalization: Normalization::MinMax,
+            reps: 50_000,
+            seed: 0,
+            top_k: vec![1, 5, 10, 20],
+            font: None,
+            plot_text: true,
+        }
+    }
+}
+
+/// What [`write_report`] wrote.
+#[derive(Debug, Clone)]
+pub struct ReportSummary {
+    /// `OUT/report.md`.
+    pub report: PathBuf,
+    /// Every file written, report.md included.
+    pub files: Vec<PathBuf>,
+    /// Runs read (with a finite score or not).
+    pub runs: usize,
+    pub envs: usize,
+    /// Distinct candidates over all envs.
+    pub candidates: usize,
+    /// Unreadable or skipped runs and other caveats (also listed in report.md).
+    pub warnings: Vec<String>,
+    /// The font used for plot text; `None` when plots were drawn text-free.
+    pub font: Option<PathBuf>,
+}
+
+/// How the paper groups candidates: extrinsic, singles ("Baseline"), or the top-level strategy.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum Category {
+    Extrinsic,
+    Baseline,
+    /// Strategy code (`S`, `P`, `C`, `M`, or a third-party code).
+    Strategy(String),
+}
+
+impl Category {
+    /// Display order of the paper's tables: Extrinsic, Baseline, Summation, Product, Maximum,
+    /// Cycle, then other strategies by code.
+    fn key(&self) -> (u8, String) {
+        match self {
+            Category::Extrinsic => (0, String::new()),
+            Category::Baseline => (1, String::new()),
+            Category::Strategy(c) => match c.as_str() {
+                "S" => (2, String::new()),
+                "P" => (3, String::new()),
+                "M" => (4, String::new()),
+                "C" => (5, String::new()),
+                other => (6, other.to_string()),
+            },
+        }
+    }
+
+    /// The name used in tables.
+    pub fn label(&self) -> String {
+        match self {
+            Category::Extrinsic => "Extrinsic".into(),
+            Category::Baseline => "Baseline".into(),
+            Category::Strategy(c) => match c.as_str() {
+                "S" => "Summation".into(),
+                "P" => "Product".into(),
+                "M" => "Maximum".into(),
+                "C" => "Cycle".into(),
+                other => match hire_core::registry::find_fusion(other) {
+                    Some(f) => capitalise(f.name),
+                    None => other.to_string(),
+                },
+            },
+        }
+    }
+}
+
+impl PartialOrd for Category {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Category {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.key().cmp(&other.key())
+    }
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map(|f| f.to_uppercase().chain(c).collect()).unwrap_or_default()
+}
+
+/// Category and number of fused rewards of a spec string, read syntactically (no registry
+/// needed, so a report can be made by a binary that lacks some reward): `extrinsic` -> 0,
+/// `N` -> Baseline 1, `C(N,R,I)` -> Cycle 3, `S(C(N,R),I)` -> Summation 3, `HIRE-M2` -> Maximum 2.
+pub fn classify(spec: &str) -> (Category, usize) {
+    let t = spec.trim();
+    if t.eq_ignore_ascii_case("extrinsic") || t.eq_ignore_ascii_case("none") {
+        return (Category::Extrinsic, 0);
+    }
+    if let Some(rest) = t.get(..5).filter(|p| p.eq_ignore_ascii_case("hire-")).map(|_| &t[5..])
+        && let (Some(letter), Ok(n)) = (rest.get(..1), rest.get(1..).unwrap_or("").parse::<usize>())
+    {
+        return match n {
+            0 => (Category::Extrinsic, 0),
+            1 => (Category::Baseline, 1),
+            _ => (Category::Strategy(strategy_code(letter)), n),
+        };
+    }
+    let Some(open) = t.find('(') else { return (Category::Baseline, 1) };
+    let code = strategy_code(t[..open].trim());
+    let mut leaves = 0;
+    let mut token = String::new();
+    for c in t.chars() {
+        match c {
+            '(' => token.clear(),
+            ',' | ')' => {
+                if !token.trim().is_empty() {
+                    leaves += 1;
+                }
+                token.clear();
+            }
+            _ => token.push(c),
+        }
+    }
+    (Category::Strategy(code), leaves)
+}
+
+fn strategy_code(head: &str) -> String {
+    match head.to_ascii_lowercase().as_str() {
+        "s" | "summation" | "sum" => "S".into(),
+        "p" | "product" => "P".into(),
+        "c" | "cycle" => "C".into(),
+        "m" | "maximum" | "max" => "M".into(),
+        other => {
+            hire_core::registry::find_fusion(other).map_or_else(|| head.to_ascii_uppercase(), |f| f.code.to_string())
+        }
+    }
+}
+
+/// Every summary under `DIR/<env>/<spec dir>/seed<S>/summary.json`, with warnings for files that
+/// do not parse. Errors only when the directory cannot be read or holds no summary at all.
+pub fn load_runs(dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>)> {
+    let mut runs = Vec::new();
+    let mut warnings = Vec::new();
+    for env_dir in sorted_dirs(dir)? {
+        for spec_dir in sorted_dirs(&env_dir).unwrap_or_default() {
+            for seed_dir in sorted_dirs(&spec_dir).unwrap_or_default() {
+                if !seed_dir.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("seed")) {
+                    continue;
+                }
+                let path = seed_dir.join("summary.json");
+                if !path.is_file() {
+                    continue;
+                }
+                match RunSummary::read(&path) {
+                    Ok(s) => runs.push(s),
+                    Err(e) => warnings.push(format!("skipped {e}")),
+                }
+            }
+        }
+    }
+    if runs.is_empty() {
+        return Err(Error::Invalid(format!(
+            "no readable summary.json under {} (expected {}/<env>/<spec>/seed<S>/summary.json)",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    Ok((runs, warnings))
+}
+
+fn sorted_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let mut v: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.is_dir() && !p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with('.')))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// One candidate in one env.
+#[derive(Debug, Clone)]
+struct Cand {
+    spec: String,
+    category: Category,
+    arity: usize,
+    seeds: Vec<u64>,
+    scores: Vec<f64>,
+    sps: Vec<f64>,
+}
+
+impl Cand {
+    fn mean(&self) -> f64 {
+        stats::mean(&self.scores)
+    }
+    fn se(&self) -> f64 {
+        std_err(&self.scores)
+    }
+}
+
+/// One env: candidates ranked by mean final score (best first), and its normalisation.
+#[derive(Debug)]
+struct EnvData {
+    env: String,
+    ranked: Vec<Cand>,
+    /// Candidates with no finite score (only SPS counts).
+    unscored: Vec<Cand>,
+    lo: f64,
+    hi: f64,
+}
+
+impl EnvData {
+    fn norm(&self, x: f64) -> f64 {
+        if self.hi > self.lo { (x - self.lo) / (self.hi - self.lo) } else { 0.0 }
+    }
+}
+
+fn group(runs: &[RunSummary], opts: &ReportOptions, warnings: &mut Vec<String>) -> Result<Vec<EnvData>> {
+    let mut by_env: BTreeMap<String, BTreeMap<String, Cand>> = BTreeMap::new();
+    let mut seen = BTreeSet::new();
+    for r in runs {
+        if !seen.insert((r.env.clone(), r.spec.clone(), r.seed)) {
+            warnings.push(format!("duplicate run {} {} seed{}: kept the first", r.spec, r.env, r.seed));
+            continue;
+        }
+        let (category, arity) = classify(&r.spec);
+        let c = by_env.entry(r.env.clone()).or_default().entry(r.spec.clone()).or_insert_with(|| Cand {
+            spec: r.spec.clone(),
+            category,
+            arity,
+            seeds: Vec::new(),
+            scores: Vec::new(),
+            sps: Vec::new(),
+        });
+        if r.sps.is_finite() {
+            c.sps.push(r.sps);
+        }
+        if r.return_mean.is_finite() {
+            c.seeds.push(r.seed);
+            c.scores.push(r.return_mean);
+        } else {
+            warnings.push(format!(
+                "{} {} seed{}: no finite return_mean (no episode finished?), left out of the scores",
+                r.spec, r.env, r.seed
+            ));
+        }
+    }
+    let mut envs = Vec::new();
+    for (env, cands) in by_env {
+        let (mut ranked, unscored): (Vec<Cand>, Vec<Cand>) = cands.into_values().partition(|c| !c.scores.is_empty());
+        ranked.sort_by(|a, b| b.mean().total_cmp(&a.mean()).then_with(|| a.spec.cmp(&b.spec)));
+        let all = ranked.iter().flat_map(|c| c.scores.iter().copied());
+        let (min, max) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        let (lo, hi) = match &opts.normalization {
+            Normalization::MinMax => (min, max),
+            Normalization::None => (0.0, 1.0),
+            Normalization::Bounds(b) => match b.get(&env) {
+                Some(&(lo, hi)) if hi > lo && lo.is_finite() && hi.is_finite() => (lo, hi),
+                Some(&(lo, hi)) => {
+                    return Err(Error::Invalid(format!("normalisation bounds for `{env}` ({lo}, {hi}) need lo < hi")));
+                }
+                None => {
+                    warnings.push(format!("no normalisation bounds for `{env}`: used min-max over its candidates"));
+                    (min, max)
+                }
+            },
+        };
+        envs.push(EnvData { env, ranked, unscored, lo, hi });
+    }
+    Ok(envs)
+}
+
+/// A table written as Markdown and CSV.
+struct Table {
+    headers: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn new(headers: &[&str]) -> Self {
+        Table { headers: headers.iter().map(|h| h.to_string()).collect(), rows: Vec::new() }
+    }
+
+    fn markdown(&self) -> String {
+        let esc = |s: &str| s.replace('|', "\\|");
+        let mut s = format!("| {} |\n", self.headers.iter().map(|h| esc(h)).collect::<Vec<_>>().join(" | "));
+        s.push_str(&format!("|{}\n", " --- |".repeat(self.headers.len())));
+        for r in &self.rows {
+            s.push_str(&format!("| {} |\n", r.iter().map(|c| esc(c)).collect::<Vec<_>>().join(" | ")));
+        }
+        s
+    }
+
+    fn csv(&self) -> String {
+        let field = |s: &str| {
+            let s = s.replace("**", "");
+            if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s }
+        };
+        let line = |r: &[String]| r.iter().map(|c| field(c)).collect::<Vec<_>>().join(",") + "\n";
+        let mut s = line(&self.headers);
+        for r in &self.rows {
+            s.push_str(&line(r));
+        }
+        s
+    }
+}
+
+struct Writer<'a> {
+    out: &'a Path,
+    files: Vec<PathBuf>,
+    text: bool,
+}
+
+impl Writer<'_> {
+    /// `tables/NAME.md` (with a title) and `tables/NAME.csv`; returns the Markdown table.
+    fn table(&mut self, name: &str, title: &str, t: &Table) -> Result<String> {
+        let md = t.markdown();
+        let md_path = self.out.join("tables").join(format!("{name}.md"));
+        let csv_path = self.out.join("tables").join(format!("{name}.csv"));
+        write_atomic(&md_path, format!("# {title}\n\n{md}").as_bytes())?;
+        write_atomic(&csv_path, t.csv().as_bytes())?;
+        self.files.push(md_path);
+        self.files.push(csv_path);
+        Ok(md)
+    }
+
+    fn plot(&mut self, name: &str, fig: &impl plot::Figure) -> Result<()> {
+        let files = plot::save(fig, &self.out.join("plots").join(name), self.text)?;
+        self.files.extend(files);
+        Ok(())
+    }
+}
+
+fn f(x: f64) -> String {
+    if x.is_finite() { format!("{x:.4}") } else { "n/a".into() }
+}
+
+fn ci(i: (f64, f64)) -> String {
+    format!("[{}, {}]", f(i.0), f(i.1))
+}
+
+/// A file-name-safe form of an env id.
+fn slug(s: &str) -> String {
+    s.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' }).collect()
+}
+
+/// Normalised run scores of the candidates selected by `pick`, one task per env that has any.
+fn matrix(envs: &[EnvData], pick: impl Fn(&Cand) -> bool) -> Option<(ScoreMatrix, usize, usize)> {
+    let mut tasks = Vec::new();
+    let mut cands = BTreeSet::new();
+    for e in envs {
+        let t: Vec<f64> =
+            e.ranked.iter().filter(|c| pick(c)).flat_map(|c| c.scores.iter().map(|&s| e.norm(s))).collect();
+        e.ranked.iter().filter(|c| pick(c)).for_each(|c| {
+            cands.insert(c.spec.clone());
+        });
+        if !t.is_empty() {
+            tasks.push(t);
+        }
+    }
+    let runs = tasks.iter().map(Vec::len).sum();
+    ScoreMatrix::from_tasks(tasks).ok().map(|m| (m, cands.len(), runs))
+}
+
+/// Read every run under `runs_dir` and write the report into `out_dir`.
+pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
+    if opts.reps == 0 {
+        return Err(Error::Invalid("the bootstrap needs at least one repetition".into()));
+    }
+    let (runs, mut warnings) = load_runs(runs_dir)?;
+    let envs = group(&runs, opts, &mut warnings)?;
+    let font = if opts.plot_text { plot::init_font(opts.font.as_deref()) } else { None };
+    let mut w = Writer { out: out_dir, files: Vec::new(), text: font.is_some() };
+    let mut md = String::new();
+    let n_cands: BTreeSet<&str> =
+        envs.iter().flat_map(|e| e.ranked.iter().chain(&e.unscored).map(|c| c.spec.as_str())).collect();
+    let seeds: BTreeSet<u64> = runs.iter().map(|r| r.seed).collect();
+    md.push_str("# hire report\n\n");
+    md.push_str(&format!(
+        "{} runs from `{}`: {} envs, {} candidates, seeds {}.\n\n",
+        runs.len(),
+        runs_dir.display(),
+        envs.len(),
+        n_cands.len(),
+        seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
+    ));
+    md.push_str("Final score = `return_mean` of a run (mean return over its last 100 episodes). ");
+    md.push_str(match &opts.normalization {
+        Normalization::MinMax => "Across envs, scores are min-max normalised per env over all run scores of that env's candidates (lowest 0, highest 1; an env whose scores are all equal maps to 0).",
+        Normalization::Bounds(_) => "Across envs, scores are normalised per env with the given bounds: (score - lo) / (hi - lo).",
+        Normalization::None => "Across envs, raw scores are aggregated (no normalisation).",
+    });
+    md.push_str(&format!(
+        " Intervals: 95% percentile intervals of the stratified bootstrap (runs resampled within each env), {} repetitions, seed {}; IQM = 25% trimmed mean over all runs x envs (rliable 1.2).\n\n",
+        opts.reps, opts.seed
+    ));
+    if font.is_none() {
+        md.push_str("Plots are drawn without text (no font was found: set `HIRE_FONT` to a .ttf file); their labels are in the tables beside them.\n\n");
+    }
+
+    // Strategy level.
+    let mut categories: Vec<Category> = envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.category.clone())).collect();
+    categories.sort();
+    categories.dedup();
+    let mut t = Table::new(&[
+        "strategy",
+        "candidates",
+        "envs",
+        "runs",
+        "IQM",
+        "IQM 95% CI",
+        "mean",
+        "mean 95% CI",
+        "median",
+        "optimality gap",
+    ]);
+    let mut bars = Vec::new();
+    for (ci_idx, cat) in categories.iter().enumerate() {
+        let Some((m, nc, nr)) = matrix(&envs, |c| &c.category == cat) else { continue };
+        let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+        t.rows.push(vec![
+            cat.label(),
+            nc.to_string(),
+            m.num_tasks().to_string(),
+            nr.to_string(),
+            f(p.iqm),
+            ci(iv[0]),
+            f(p.mean),
+            ci(iv[1]),
+            f(p.median),
+            f(p.optimality_gap),
+        ]);
+        bars.push(Bar { label: cat.label(), value: p.iqm, interval: Some(iv[0]), color: ci_idx });
+    }
+    md.push_str("## Strategy level (IQM of normalised scores)\n\n");
+    md.push_str("Each strategy pools its fused candidates (HIRE-2..4); Baseline = single rewards, Extrinsic = no intrinsic reward.\n\n");
+    md.push_str(&w.table("strategy-iqm", "Strategy-level IQM", &t)?);
+    w.plot(
+        "strategy-iqm",
+        &BarChart { title: "Strategy-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
+    )?;
+    md.push_str("\n![strategy-level IQM](plots/strategy-iqm.png) ([SVG](plots/strategy-iqm.svg), [CSV](tables/strategy-iqm.csv))\n\n");
+
+    // Top-k proportions.
+    let mut t =
+        Table::new(
+            &[
+                &["top"][..],
+                &categories
+                    .iter()
+                    .map(|c| c.label())
+                    .collect::<Vec<_>>()
+                    .iter()
+                    .map(String::as_str)
+                    .collect::<Vec<_>>()[..],
+            ]
+            .concat(),
+        );
+    for &k in &opts.top_k {
+        if k == 0 {
+            continue;
+        }
+        let mut counts = vec![0usize; categories.len()];
+        let mut total = 0;
+        for e in &envs {
+            for c in e.ranked.iter().take(k) {
+                if let Some(i) = categories.iter().position(|x| x == &c.category) {
+                    counts[i] += 1;
+                }
+                total += 1;
+            }
+        }
+        let best = counts.iter().copied().max().unwrap_or(0);
+        let mut row = vec![format!("Top {k}")];
+        row.extend(counts.iter().map(|&n| {
+            let pct = format!("{:.2}%", 100.0 * n as f64 / total.max(1) as f64);
+            if n == best && n > 0 { format!("**{pct}**") } else { pct }
+        }));
+        t.rows.push(row);
+    }
+    md.push_str("## Proportion of each strategy in the top candidates\n\n");
+    md.push_str("Per env the candidates are ranked by mean final score; a cell is the share of a strategy among the top k of every env (count over all envs / (k x envs)). Highest in bold.\n\n");
+    md.push_str(&w.table("top-candidates", "Proportion of each strategy in the top candidates", &t)?);
+    md.push_str("\n([CSV](tables/top-candidates.csv))\n\n");
+
+    // Best per env.
+    let mut t = Table::new(&["env", "best candidate", "strategy", "mean", "se", "seeds"]);
+    for e in &envs {
+        if let Some(c) = e.ranked.first() {
+            t.rows.push(vec![
+                e.env.clone(),
+                c.spec.clone(),
+                c.category.label(),
+                f(c.mean()),
+                f(c.se()),
+                c.scores.len().to_string(),
+            ]);
+        }
+    }
+    md.push_str("## Best candidate per env\n\n");
+    md.push_str(&w.table("best-candidates", "Best candidate per env", &t)?);
+    md.push_str("\n([CSV](tables/best-candidates.csv))\n\n");
+
+    // Quantity level.
+    let max_arity = envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.arity)).max().unwrap_or(0);
+    let mut t = Table::new(&["quantity", "candidates", "envs", "runs", "IQM", "IQM 95% CI", "mean", "median"]);
+    let mut bars = Vec::new();
+    let mut groups: Vec<(usize, Vec<f64>)> = Vec::new();
+    for n in 1..=max_arity {
+        let Some((m, nc, nr)) = matrix(&envs, |c| c.arity == n && c.category != Category::Extrinsic) else { continue };
+        let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+        t.rows.push(vec![
+            format!("HIRE-{n}"),
+            nc.to_string(),
+            m.num_tasks().to_string(),
+            nr.to_string(),
+            f(p.iqm),
+            ci(iv[0]),
+            f(p.mean),
+            f(p.median),
+        ]);
+        bars.push(Bar { label: format!("HIRE-{n}"), value: p.iqm, interval: Some(iv[0]), color: n - 1 });
+        groups.push((n, m.flat()));
+    }
+    md.push_str("## Quantity level (HIRE-1..4 by number of fused rewards)\n\n");
+    md.push_str(&w.table("quantity", "Quantity-level IQM", &t)?);
+    w.plot(
+        "quantity-iqm",
+        &BarChart { title: "Quantity-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
+    )?;
+    md.push_str("\n![quantity-level IQM](plots/quantity-iqm.png) ([SVG](plots/quantity-iqm.svg), [CSV](tables/quantity.csv))\n\n");
+
+    let mut t = Table::new(&["strategy", "quantity", "candidates", "runs", "IQM", "IQM 95% CI"]);
+    for cat in categories.iter().filter(|c| matches!(c, Category::Strategy(_))) {
+        for n in 2..=max_arity {
+            let Some((m, nc, nr)) = matrix(&envs, |c| &c.category == cat && c.arity == n) else { continue };
+            let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+            t.rows.push(vec![cat.label(), format!("HIRE-{n}"), nc.to_string(), nr.to_string(), f(p.iqm), ci(iv[0])]);
+        }
+    }
+    md.push_str("Per strategy:\n\n");
+    md.push_str(&w.table("quantity-by-strategy", "Quantity-level IQM per strategy", &t)?);
+    md.push_str("\n([CSV](tables/quantity-by-strategy.csv))\n\n");
+
+    // CDF of normalised run scores per quantity.
+    let all: Vec<f64> = groups.iter().flat_map(|g| g.1.iter().copied()).collect();
+    let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
+    let taus: Vec<f64> = (0..=100).map(|i| lo + (hi - lo) * i as f64 / 100.0).collect();
+    let mut headers = vec!["tau".to_string()];
+    headers.extend(groups.iter().map(|g| format!("HIRE-{}", g.0)));
+    let mut t = Table { headers, rows: Vec::new() };
+    let cdfs: Vec<Vec<f64>> = groups
+        .iter()
+        .map(|(_, s)| taus.iter().map(|&tau| s.iter().filter(|&&x| x <= tau).count() as f64 / s.len() as f64).collect())
+        .collect();
+    for (i, tau) in taus.iter().enumerate() {
+        let mut row = vec![format!("{tau:.4}")];
+        row.extend(cdfs.iter().map(|c| format!("{:.4}", c[i])));
+        t.rows.push(row);
+    }
+    let series = groups
+        .iter()
+        .zip(&cdfs)
+        .map(|((n, _), c)| (format!("HIRE-{n}"), n - 1, taus.iter().copied().zip(c.iter().copied()).collect()))
+        .collect();
+    w.table("quantity-cdf", "CDF of normalised run scores per quantity", &t)?;
+    w.plot(
+        "quantity-cdf",
+        &LineChart {
+            title: "CDF of normalised scores, HIRE-1..4".into(),
+            x_label: "normalised score tau".into(),
+            y_label: "fraction of runs with score <= tau".into(),
+            series,
+        },
+    )?;
+    md.push_str("CDF of the normalised run scores (fraction of runs scoring at most tau; the rliable performance profile is one minus it):\n\n");
+    md.push_str("![quantity-level CDF](plots/quantity-cdf.png) ([SVG](plots/quantity-cdf.svg), [CSV](tables/quantity-cdf.csv))\n\n");
+
+    // SPS by number of fused rewards.
+    let max_n = envs.iter().flat_map(|e| e.ranked.iter().chain(&e.unscored).map(|c| c.arity)).max().unwrap_or(0);
+    let mut headers = vec!["rewards".to_string(), "label".into(), "runs".into(), "mean SPS".into(), "se".into()];
+    headers.extend(envs.iter().map(|e| format!("{} SPS", e.env)));
+    let mut t = Table { headers, rows: Vec::new() };
+    let mut bars = Vec::new();
+    for n in 0..=max_n {
+        let pick = |c: &&Cand| c.arity == n;
+        let sps: Vec<f64> = envs
+            .iter()
+            .flat_map(|e| e.ranked.iter().chain(&e.unscored).filter(pick).flat_map(|c| c.sps.iter().copied()))
+            .collect();
+        if sps.is_empty() {
+            continue;
+        }
+        let label = if n == 0 { "Extrinsic".to_string() } else { format!("HIRE-{n}") };
+        let mut row = vec![
+            n.to_string(),
+            label.clone(),
+            sps.len().to_string(),
+            format!("{:.1}", stats::mean(&sps)),
+            format!("{:.1}", std_err(&sps)),
+        ];
+        for e in &envs {
+            let v: Vec<f64> =
+                e.ranked.iter().chain(&e.unscored).filter(pick).flat_map(|c| c.sps.iter().copied()).collect();
+            row.push(if v.is_empty() { "n/a".into() } else { format!("{:.1}", stats::mean(&v)) });
+        }
+        t.rows.push(row);
+        let (m, se) = (stats::mean(&sps), std_err(&sps));
+        bars.push(Bar { label, value: m, interval: Some((m - se, m + se)), color: n });
+    }
+    md.push_str("## Compute efficiency (SPS by number of fused rewards)\n\n");
+    md.push_str(&w.table("sps", "Steps per second by number of fused rewards", &t)?);
+    w.plot(
+        "sps",
+        &BarChart {
+            title: "Training SPS by number of fused rewards (mean ± se)".into(),
+            x_label: "steps per second".into(),
+            bars,
+        },
+    )?;
+    md.push_str("\n![SPS](plots/sps.png) ([SVG](plots/sps.svg), [CSV](tables/sps.csv))\n\n");
+
+    // Per env rankings.
+    md.push_str("## Per-env rankings (raw final scores, mean and standard error over seeds)\n\n");
+    for e in &envs {
+        let mut t = Table::new(&["rank", "candidate", "strategy", "rewards", "mean", "se", "seeds", "normalised mean"]);
+        let mut bars = Vec::new();
+        for (i, c) in e.ranked.iter().enumerate() {
+            let nm = stats::mean(&c.scores.iter().map(|&s| e.norm(s)).collect::<Vec<_>>());
+            t.rows.push(vec![
+                (i + 1).to_string(),
+                c.spec.clone(),
+                c.category.label(),
+                c.arity.to_string(),
+                f(c.mean()),
+                f(c.se()),
+                c.scores.len().to_string(),
+                f(nm),
+            ]);
+            let color = categories.iter().position(|x| x == &c.category).unwrap_or(0);
+            bars.push(Bar {
+                label: c.spec.clone(),
+                value: c.mean(),
+                interval: Some((c.mean() - c.se(), c.mean() + c.se())),
+                color,
+            });
+        }
+        let name = format!("ranking-{}", slug(&e.env));
+        md.push_str(&format!("### {}\n\n", e.env));
+        md.push_str(&w.table(&name, &format!("Ranking on {}", e.env), &t)?);
+        w.plot(
+            &name,
+            &BarChart {
+                title: format!("Ranking on {} (mean ± se)", e.env),
+                x_label: "final score (return_mean)".into(),
+                bars,
+            },
+        )?;
+        md.push_str(&format!(
+            "\n![ranking on {}](plots/{name}.png) ([SVG](plots/{name}.svg), [CSV](tables/{name}.csv))\n\n",
+            e.env
+        ));
+        for c in &e.unscored {
+            warnings.push(format!("{} on {}: no run with a finite score, not ranked", c.spec, e.env));
+        }
+    }
+
+    if !warnings.is_empty() {
+        md.push_str("## Warnings\n\n");
+        for wn in &warnings {
+            md.push_str(&format!("- {}\n", wn.replace('\n', " ")));
+        }
+        md.push('\n');
+    }
+    let report = out_dir.join("report.md");
+    write_atomic(&report, md.as_bytes())?;
+    w.files.push(report.clone());
+    Ok(ReportSummary {
+        report,
+        files: w.files,
+        runs: runs.len(),
+        envs: envs.len(),
+        candidates: n_cands.len(),
+        warnings,
+        font,
+    })
+}
