@@ -1,0 +1,350 @@
+//! Machinery shared by every reward: observation normalisation, encoder choice, mini-batching with
+//! the update-proportion mask, config validation and state files (rewards.md §2, §11).
+
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use hire_core::norm::{ObsNorm, RunningMeanStd};
+use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result};
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// Which observation encoder a module builds (`auto` picks from the observation space).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum EncoderChoice {
+    /// `minigrid` for small symbolic images (7 x 7 x 3), `mnih` for frames (64 x 64, 84 x 84),
+    /// `mlp` for vectors.
+    #[default]
+    Auto,
+    /// The authors' MiniGrid encoder: conv 2x2 16/32/64, ReLU, flatten, Linear 512, ReLU.
+    Minigrid,
+    /// The library's default image encoder (Nature-CNN shape, output ReLU'd).
+    Mnih,
+    /// The library's 4-layer "espeholt" CNN (ELU), light.
+    Espeholt,
+    /// Linear(obs, 256) -> ReLU -> Linear(256, latent).
+    Mlp,
+}
+
+/// Encoder kinds after `auto` is resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoder {
+    Minigrid,
+    Mnih,
+    Espeholt,
+    Mlp,
+}
+
+impl EncoderChoice {
+    /// Resolve `auto` against the observation space, and check that the choice fits it.
+    pub fn resolve(self, space: &ObsSpace) -> Result<Encoder> {
+        let image = space.is_image();
+        let min_side = if image { space.shape[0].min(space.shape[1]) } else { 0 };
+        let enc = match self {
+            EncoderChoice::Auto if !image => Encoder::Mlp,
+            // The mnih stack (8/4, 4/2, 3/1) needs at least 36 pixels a side.
+            EncoderChoice::Auto if min_side >= 36 => Encoder::Mnih,
+            EncoderChoice::Auto => Encoder::Minigrid,
+            EncoderChoice::Minigrid => Encoder::Minigrid,
+            EncoderChoice::Mnih => Encoder::Mnih,
+            EncoderChoice::Espeholt => Encoder::Espeholt,
+            EncoderChoice::Mlp => Encoder::Mlp,
+        };
+        let fits = match enc {
+            Encoder::Mlp => true,
+            Encoder::Minigrid => image && min_side >= 4,
+            Encoder::Mnih => image && min_side >= 36,
+            Encoder::Espeholt => image,
+        };
+        if !fits {
+            return Err(Error::Config(format!(
+                "encoder: {enc:?} does not fit observations of shape {:?}",
+                space.shape
+            )));
+        }
+        Ok(enc)
+    }
+}
+
+/// The latent size: the configured one, or 512 with the MiniGrid encoder (the authors' MiniGrid
+/// runs) and the library's per-module default otherwise.
+pub fn latent_for(cfg: Option<usize>, enc: Encoder, library_default: usize) -> usize {
+    cfg.unwrap_or(if enc == Encoder::Minigrid { 512 } else { library_default })
+}
+
+/// Per-module observation normaliser: running standardisation clipped to ±5, or division by the
+/// space's maximum for images (`none`, the paper's "Min-Max").
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ObsNormalizer {
+    pub kind: ObsNorm,
+    pub rms: RunningMeanStd,
+    /// Multiplier for `none`: `1 / high` for images, 1 for vectors.
+    scale: f32,
+}
+
+impl ObsNormalizer {
+    /// Clip of the standardised observations (library value).
+    pub const CLIP: f32 = 5.0;
+
+    pub fn new(kind: ObsNorm, space: &ObsSpace) -> Self {
+        let scale = if space.is_image() && space.high.is_finite() && space.high > 0.0 { 1.0 / space.high } else { 1.0 };
+        let dim = if kind == ObsNorm::Rms { space.len() } else { 0 };
+        Self { kind, rms: RunningMeanStd::new(dim), scale }
+    }
+
+    /// Does this normaliser keep running statistics?
+    pub fn is_rms(&self) -> bool {
+        self.kind == ObsNorm::Rms
+    }
+
+    /// Merge a batch of observations into the running statistics (no-op for `none`).
+    pub fn update(&mut self, obs: ObsRef<'_>) {
+        if self.is_rms() && !obs.is_empty() {
+            self.rms.update(&obs.to_f32_vec());
+        }
+    }
+
+    /// Normalised f32 copy of `obs` (any number of rows).
+    pub fn apply(&self, obs: ObsRef<'_>) -> Vec<f32> {
+        let mut out = vec![0.0; obs.len()];
+        if !self.is_rms() {
+            obs.to_f32_into(&mut out, self.scale);
+            return out;
+        }
+        let dim = self.rms.dim();
+        // Precompute per-element mean and 1/std once instead of a sqrt per value.
+        let mean: Vec<f32> = self.rms.mean.iter().map(|&m| m as f32).collect();
+        let inv: Vec<f32> = (0..dim).map(|j| (1.0 / self.rms.std(j)) as f32).collect();
+        obs.to_f32_into(&mut out, 1.0);
+        for row in out.chunks_exact_mut(dim) {
+            for ((v, m), s) in row.iter_mut().zip(&mean).zip(&inv) {
+                *v = ((*v - m) * s).clamp(-Self::CLIP, Self::CLIP);
+            }
+        }
+        out
+    }
+}
+
+/// Rows `rows` (each `len` scalars) of `data`, copied out as one batch.
+pub fn gather_rows(data: &ObsData, len: usize, rows: &[usize]) -> ObsData {
+    match data {
+        ObsData::U8(v) => ObsData::U8(rows.iter().flat_map(|&r| v[r * len..(r + 1) * len].iter().copied()).collect()),
+        ObsData::F32(v) => ObsData::F32(rows.iter().flat_map(|&r| v[r * len..(r + 1) * len].iter().copied()).collect()),
+    }
+}
+
+/// Rows of the step-major next observations that cannot be read off `obs[t + 1]`: the last row and
+/// every place where the two differ (episode ends). Encoding `obs` plus only these rows replaces a
+/// second full encoder pass over `next_obs`.
+pub fn next_obs_extra_rows(obs: &ObsData, next_obs: &ObsData, steps: usize, envs: usize, len: usize) -> Vec<usize> {
+    let same = |a: usize, b: usize| match (obs, next_obs) {
+        (ObsData::U8(o), ObsData::U8(n)) => o[a * len..(a + 1) * len] == n[b * len..(b + 1) * len],
+        (ObsData::F32(o), ObsData::F32(n)) => o[a * len..(a + 1) * len] == n[b * len..(b + 1) * len],
+        _ => false,
+    };
+    (0..steps * envs).filter(|&k| k + envs >= steps * envs || !same(k + envs, k)).collect()
+}
+
+/// Map each next-obs row to its row in `[obs rows ; extra rows]`.
+pub fn next_obs_index(steps: usize, envs: usize, extra: &[usize]) -> Vec<u32> {
+    let n = steps * envs;
+    let mut idx: Vec<u32> = (0..n).map(|k| (k + envs) as u32).collect();
+    for (j, &k) in extra.iter().enumerate() {
+        idx[k] = (n + j) as u32;
+    }
+    idx
+}
+
+/// Shared training settings (rewards.md §2.1-2.2).
+#[derive(Debug, Clone, Copy)]
+pub struct TrainSettings {
+    pub lr: f64,
+    pub batch_size: usize,
+    pub epochs: usize,
+    pub update_proportion: f32,
+}
+
+impl TrainSettings {
+    /// Check the values, naming the bad field.
+    pub fn validate(&self) -> Result<()> {
+        check(self.lr.is_finite() && self.lr > 0.0, "lr", "must be a positive number")?;
+        check(self.batch_size > 0, "batch_size", "must be at least 1")?;
+        check(self.epochs > 0, "epochs", "must be at least 1")?;
+        check(
+            self.update_proportion.is_finite() && self.update_proportion > 0.0,
+            "update_proportion",
+            "must be in (0, 1] (values above 1 act as 1)",
+        )
+    }
+
+    /// One epoch of shuffled mini-batches over `n` samples, the last partial batch kept, each with
+    /// its Bernoulli(update_proportion) mask.
+    pub fn minibatches(&self, n: usize, rng: &mut StdRng) -> Vec<(Vec<u32>, Vec<f32>)> {
+        let mut perm: Vec<u32> = (0..n as u32).collect();
+        perm.shuffle(rng);
+        let p = self.update_proportion;
+        perm.chunks(self.batch_size)
+            .map(|c| {
+                let mask = c.iter().map(|_| if p >= 1.0 || rng.random::<f32>() < p { 1.0 } else { 0.0 }).collect();
+                (c.to_vec(), mask)
+            })
+            .collect()
+    }
+}
+
+/// `Err(Config)` naming `field` unless `ok`.
+pub fn check(ok: bool, field: &str, what: &str) -> Result<()> {
+    if ok { Ok(()) } else { Err(Error::Config(format!("{field}: {what}"))) }
+}
+
+/// Validate the kernel constants shared by NGU and PseudoCounts.
+pub fn check_kernel(k: usize, xi: f32, eps: f32, c: f32, sm: f32) -> Result<()> {
+    check(k > 0, "k", "must be at least 1")?;
+    check(xi.is_finite() && xi >= 0.0, "kernel_cluster_distance", "must be >= 0")?;
+    check(eps.is_finite() && eps > 0.0, "kernel_epsilon", "must be > 0")?;
+    check(c.is_finite() && c > 0.0, "c", "must be > 0")?;
+    check(sm.is_finite() && sm > 0.0, "sm", "must be > 0")
+}
+
+/// Parse a full config (defaults already merged by the caller) with a one-line error.
+pub fn parse_config<T: DeserializeOwned>(name: &str, cfg: &serde_json::Value) -> Result<T> {
+    serde_json::from_value(cfg.clone()).map_err(|e| Error::Config(format!("reward `{name}`: {e}")))
+}
+
+/// A deterministic RNG for the module (sampling of mini-batches and masks).
+pub fn rng(seed: u64) -> StdRng {
+    StdRng::seed_from_u64(seed)
+}
+
+/// Candle device for a context device (CUDA is not built in; CPU otherwise).
+pub fn device(d: hire_core::Device) -> Result<Device> {
+    match d {
+        hire_core::Device::Cpu => Ok(Device::Cpu),
+        hire_core::Device::Cuda(i) => Device::new_cuda(i).map_err(Error::backend),
+    }
+}
+
+/// Backend error conversion.
+pub fn be(e: candle_core::Error) -> Error {
+    Error::backend(e)
+}
+
+/// Contiguous f32 copy of a tensor (any rank).
+pub fn to_vec(t: &Tensor) -> Result<Vec<f32>> {
+    t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(be)
+}
+
+/// Borrow a contiguous CPU f32 tensor's data without copying.
+pub fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    let (storage, layout) = t.storage_and_layout();
+    match &*storage {
+        candle_core::Storage::Cpu(cpu) => {
+            let data = cpu.as_slice::<f32>().map_err(be)?;
+            let (a, b) = layout.contiguous_offsets().ok_or_else(|| Error::backend("expected a contiguous tensor"))?;
+            Ok(f(&data[a..b]))
+        }
+        _ => Err(Error::backend("k-NN memories live on the CPU")),
+    }
+}
+
+/// Write a JSON state file.
+pub fn save_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
+    let s = serde_json::to_vec(v).map_err(|e| Error::backend(format!("{}: {e}", path.display())))?;
+    std::fs::write(path, s).map_err(|e| Error::io(path, e))
+}
+
+/// Read a JSON state file.
+pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let s = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_slice(&s).map_err(|e| Error::backend(format!("{}: {e}", path.display())))
+}
+
+/// Save named tensors as one safetensors file.
+pub fn save_tensors(path: &Path, tensors: &[(&str, &Tensor)]) -> Result<()> {
+    let map: std::collections::HashMap<String, Tensor> =
+        tensors.iter().map(|(k, t)| (k.to_string(), (*t).clone())).collect();
+    candle_core::safetensors::save(&map, path).map_err(|e| Error::backend(format!("{}: {e}", path.display())))
+}
+
+/// Load a safetensors file.
+pub fn load_tensors(path: &Path, dev: &Device) -> Result<std::collections::HashMap<String, Tensor>> {
+    candle_core::safetensors::load(path, dev).map_err(|e| Error::backend(format!("{}: {e}", path.display())))
+}
+
+/// A tensor from a loaded map, with its expected shape checked.
+pub fn take_tensor(map: &mut std::collections::HashMap<String, Tensor>, name: &str, shape: &[usize]) -> Result<Tensor> {
+    let t = map.remove(name).ok_or_else(|| Error::Invalid(format!("state file lacks tensor `{name}`")))?;
+    if t.dims() != shape {
+        return Err(Error::Invalid(format!("tensor `{name}` has shape {:?}, expected {shape:?}", t.dims())));
+    }
+    Ok(t)
+}
+
+/// Transpose step-major `[t][i][l]` rows to env-major `[i][t][l]`.
+pub fn to_env_major(x: &[f32], steps: usize, envs: usize, dim: usize) -> Vec<f32> {
+    let mut out = vec![0.0; x.len()];
+    for t in 0..steps {
+        for i in 0..envs {
+            let src = (t * envs + i) * dim;
+            let dst = (i * steps + t) * dim;
+            out[dst..dst + dim].copy_from_slice(&x[src..src + dim]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn encoder_auto_follows_the_space() {
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(7, 7, 3, 10.0)).unwrap(), Encoder::Minigrid);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(64, 64, 3, 255.0)).unwrap(), Encoder::Mnih);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(84, 84, 4, 255.0)).unwrap(), Encoder::Mnih);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::vector(8)).unwrap(), Encoder::Mlp);
+        let e = EncoderChoice::Mnih.resolve(&ObsSpace::image(7, 7, 3, 10.0)).unwrap_err().to_string();
+        assert!(e.contains("encoder"), "{e}");
+    }
+
+    #[test]
+    fn minibatches_cover_every_sample_once_and_mask_by_proportion() {
+        let s = TrainSettings { lr: 1e-3, batch_size: 256, epochs: 1, update_proportion: 1.0 };
+        let mut r = rng(0);
+        let b = s.minibatches(1000, &mut r);
+        assert_eq!(b.len(), 4);
+        assert_eq!(b[3].0.len(), 1000 - 768);
+        let mut all: Vec<u32> = b.iter().flat_map(|x| x.0.clone()).collect();
+        all.sort();
+        assert_eq!(all, (0..1000).collect::<Vec<_>>());
+        assert!(b.iter().all(|x| x.1.iter().all(|&m| m == 1.0)));
+        let s = TrainSettings { update_proportion: 0.25, ..s };
+        let kept: f32 = s.minibatches(4000, &mut r).iter().flat_map(|x| x.1.clone()).sum();
+        assert!((kept / 4000.0 - 0.25).abs() < 0.05, "{kept}");
+    }
+
+    #[test]
+    fn next_obs_rows_are_reused_where_they_match() {
+        // 3 steps x 2 envs, obs_len 1: next_obs[t] == obs[t+1] except env 1 at t = 0.
+        let obs = ObsData::U8(vec![1, 2, 3, 4, 5, 6]);
+        let next = ObsData::U8(vec![3, 9, 5, 6, 7, 8]);
+        let extra = next_obs_extra_rows(&obs, &next, 3, 2, 1);
+        assert_eq!(extra, vec![1, 4, 5]);
+        let idx = next_obs_index(3, 2, &extra);
+        assert_eq!(idx, vec![2, 6, 4, 5, 7, 8]);
+    }
+
+    #[test]
+    fn obs_normaliser_none_divides_images_by_high() {
+        let n = ObsNormalizer::new(ObsNorm::None, &ObsSpace::image(1, 1, 2, 10.0));
+        assert_eq!(n.apply(ObsRef::U8(&[5, 10])), vec![0.5, 1.0]);
+        let mut r = ObsNormalizer::new(ObsNorm::Rms, &ObsSpace::image(1, 1, 2, 10.0));
+        r.update(ObsRef::U8(&[0, 3, 0, 3]));
+        let z = r.apply(ObsRef::U8(&[0, 3]));
+        assert!(z.iter().all(|v| v.is_finite() && v.abs() <= 5.0));
+    }
+}
