@@ -1,1 +1,76 @@
-//! hire-nn
+//! hire-nn: candle building blocks shared by hire's intrinsic rewards and its PPO.
+//!
+//! hire-core stays framework-free; everything that needs tensors and shares weights, optimisers or
+//! encoders lives here:
+//! - [`device`] and [`HireResultExt`] (candle errors become one-line [`hire_core::Error::Backend`]),
+//! - seeded initialisation ([`init`]: orthogonal via Householder QR, the library's "default"),
+//!   because candle's CPU RNG cannot be seeded,
+//! - layers registered under stable names in a [`candle_nn::VarMap`] ([`layers::Builder`]), so
+//!   `VarMap::save`/`load` round-trips through safetensors,
+//! - observation encoders for every preset ([`encoder`]), with the MiniGrid convolutions written
+//!   as im2col + matmul (candle's conv2d backward is the CPU bottleneck),
+//! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping.
+//!
+//! # Threads
+//! candle's matmul reads `RAYON_NUM_THREADS` on every call; on the 2-core CI machines run with
+//! `RAYON_NUM_THREADS=1` (more threads make candle slower when the other core is busy).
+
+pub mod encoder;
+pub mod init;
+pub mod layers;
+pub mod obs;
+pub mod optim;
+
+pub use encoder::{Encoder, EncoderKind};
+pub use init::Init;
+pub use layers::{Builder, Conv2d, Linear};
+pub use obs::obs_to_tensor;
+pub use optim::{Adam, AdamConfig, clip_grad_norm, sorted_vars};
+
+/// The candle device for a hire device.
+///
+/// `Cuda` works only when candle was built with its `cuda` feature; otherwise the error says so.
+pub fn device(d: hire_core::Device) -> hire_core::Result<candle_core::Device> {
+    match d {
+        hire_core::Device::Cpu => Ok(candle_core::Device::Cpu),
+        hire_core::Device::Cuda(i) => candle_core::Device::new_cuda(i)
+            .map_err(|e| hire_core::Error::Backend(format!("cannot open CUDA device {i}: {}", one_line(&e)))),
+    }
+}
+
+/// Convert a candle error into hire's one-line backend error.
+pub fn candle_error(e: candle_core::Error) -> hire_core::Error {
+    hire_core::Error::Backend(format!("candle: {}", one_line(&e)))
+}
+
+/// First line of an error's display (candle errors may carry a multi-line backtrace).
+fn one_line(e: &impl std::fmt::Display) -> String {
+    e.to_string().lines().next().unwrap_or_default().trim().to_string()
+}
+
+/// `.hire()` on candle results: `tensor_op().hire()?` inside functions returning `hire_core::Result`.
+pub trait HireResultExt<T> {
+    fn hire(self) -> hire_core::Result<T>;
+}
+
+impl<T> HireResultExt<T> for candle_core::Result<T> {
+    fn hire(self) -> hire_core::Result<T> {
+        self.map_err(candle_error)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candle_errors_become_one_line_backend_errors() {
+        let t = candle_core::Tensor::zeros((2, 3), candle_core::DType::F32, &candle_core::Device::Cpu).unwrap();
+        let e = t.reshape((4, 4)).hire().unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, hire_core::Error::Backend(_)));
+        assert!(msg.starts_with("candle: "), "{msg}");
+        assert!(!msg.contains('\n'), "{msg}");
+        assert!(device(hire_core::Device::Cpu).unwrap().is_cpu());
+    }
+}

@@ -1,0 +1,281 @@
+//! Adam with torch semantics, global gradient-norm clipping, and a deterministic variable order.
+//!
+//! This is candle-nn's `AdamW` update with weight decay 0 (which is exactly torch's Adam: bias
+//! correction on, eps added after the square root), re-implemented so its moments can be saved
+//! and restored for checkpoints (candle-nn keeps them private). The unit test checks it against
+//! candle-nn's `AdamW` step for step.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::backprop::GradStore;
+use candle_core::{DType, Tensor, Var};
+use candle_nn::VarMap;
+
+use crate::HireResultExt;
+use hire_core::{Error, Result};
+
+/// Every variable of `varmap`, sorted by name. `VarMap` is a `HashMap`, so its own order changes
+/// from run to run; a fixed order makes gradient-norm sums (and so whole runs) reproducible.
+pub fn sorted_vars(varmap: &VarMap) -> Vec<(String, Var)> {
+    let map = varmap.data().lock().unwrap_or_else(|p| p.into_inner());
+    let mut v: Vec<(String, Var)> = map.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// Global L2 norm of the gradients of `vars` (missing gradients count as zero).
+pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f32> {
+    let sq: Vec<Tensor> = vars
+        .iter()
+        .filter_map(|v| grads.get(v.as_tensor()))
+        .map(|g| g.sqr()?.sum_all())
+        .collect::<candle_core::Result<_>>()
+        .hire()?;
+    if sq.is_empty() {
+        return Ok(0.0);
+    }
+    // One stack + one host read instead of a read per variable.
+    let total =
+        Tensor::stack(&sq, 0).hire()?.sum_all().hire()?.to_dtype(DType::F32).hire()?.to_scalar::<f32>().hire()?;
+    Ok(total.sqrt())
+}
+
+/// torch's `clip_grad_norm_`: if the global norm exceeds `max_norm`, scale every gradient by
+/// `max_norm / (norm + 1e-6)`. Returns the norm before clipping.
+pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Result<f32> {
+    let norm = grad_norm(grads, vars)?;
+    if !norm.is_finite() {
+        return Err(Error::NonFinite("gradient norm".into()));
+    }
+    let coef = max_norm / (norm as f64 + 1e-6);
+    if coef < 1.0 {
+        for v in vars {
+            if let Some(g) = grads.remove(v.as_tensor()) {
+                grads.insert(v.as_tensor(), (g * coef).hire()?);
+            }
+        }
+    }
+    Ok(norm)
+}
+
+/// Adam hyper-parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamConfig {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    /// torch's defaults (lr 1e-3, betas 0.9/0.999, eps 1e-8).
+    fn default() -> Self {
+        Self { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+    }
+}
+
+/// Adam over a fixed, name-sorted list of variables.
+#[derive(Debug)]
+pub struct Adam {
+    names: Vec<String>,
+    vars: Vec<Var>,
+    m: Vec<Var>,
+    v: Vec<Var>,
+    steps: u64,
+    cfg: AdamConfig,
+}
+
+impl Adam {
+    /// Adam over every variable currently in `varmap`.
+    pub fn new(varmap: &VarMap, cfg: AdamConfig) -> Result<Self> {
+        Self::from_vars(sorted_vars(varmap), cfg)
+    }
+
+    /// Adam over the given named variables (kept in the given order).
+    pub fn from_vars(named: Vec<(String, Var)>, cfg: AdamConfig) -> Result<Self> {
+        let (mut names, mut vars, mut m, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (name, var) in named {
+            m.push(Var::zeros(var.shape(), var.dtype(), var.device()).hire()?);
+            v.push(Var::zeros(var.shape(), var.dtype(), var.device()).hire()?);
+            names.push(name);
+            vars.push(var);
+        }
+        Ok(Self { names, vars, m, v, steps: 0, cfg })
+    }
+
+    /// The optimised variables, in order.
+    pub fn vars(&self) -> &[Var] {
+        &self.vars
+    }
+
+    /// Current learning rate.
+    pub fn lr(&self) -> f64 {
+        self.cfg.lr
+    }
+
+    /// Set the learning rate (for schedules).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
+    /// Number of steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Backpropagate `loss`, clip the global gradient norm to `max_grad_norm` (if given) and
+    /// step. Returns the gradient norm before clipping.
+    pub fn backward_step(&mut self, loss: &Tensor, max_grad_norm: Option<f64>) -> Result<f32> {
+        let mut grads = loss.backward().hire()?;
+        let norm = match max_grad_norm {
+            Some(max) => clip_grad_norm(&mut grads, &self.vars, max)?,
+            None => grad_norm(&grads, &self.vars)?,
+        };
+        self.step(&grads)?;
+        Ok(norm)
+    }
+
+    /// One Adam step with the given gradients (variables without a gradient are left alone).
+    pub fn step(&mut self, grads: &GradStore) -> Result<()> {
+        self.steps += 1;
+        let AdamConfig { lr, beta1, beta2, eps } = self.cfg;
+        let t = self.steps as i32;
+        let scale_m = 1.0 / (1.0 - beta1.powi(t));
+        let scale_v = 1.0 / (1.0 - beta2.powi(t));
+        for ((theta, m), v) in self.vars.iter().zip(&self.m).zip(&self.v) {
+            let Some(g) = grads.get(theta.as_tensor()) else { continue };
+            // The same expression order as candle-nn's AdamW, so results match it bit for bit.
+            let next_m = ((m.as_tensor() * beta1).hire()? + (g * (1.0 - beta1)).hire()?).hire()?;
+            let next_v = ((v.as_tensor() * beta2).hire()? + (g.sqr().hire()? * (1.0 - beta2)).hire()?).hire()?;
+            let m_hat = (&next_m * scale_m).hire()?;
+            let v_hat = (&next_v * scale_v).hire()?;
+            let adjusted = (m_hat / (v_hat.sqrt().hire()? + eps).hire()?).hire()?;
+            let next_theta = (theta.as_tensor() - (adjusted * lr).hire()?).hire()?;
+            m.set(&next_m).hire()?;
+            v.set(&next_v).hire()?;
+            theta.set(&next_theta).hire()?;
+        }
+        Ok(())
+    }
+
+    /// Save the moments and the step count as safetensors (`m.<name>`, `v.<name>`, `steps`).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let mut map: HashMap<String, Tensor> = HashMap::new();
+        for (i, name) in self.names.iter().enumerate() {
+            map.insert(format!("m.{name}"), self.m[i].as_tensor().clone());
+            map.insert(format!("v.{name}"), self.v[i].as_tensor().clone());
+        }
+        let dev = self.vars.first().map(|v| v.device().clone()).unwrap_or(candle_core::Device::Cpu);
+        map.insert("steps".into(), Tensor::new(&[self.steps as f64], &dev).hire()?);
+        candle_core::safetensors::save(&map, path)
+            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::candle_error(e))))
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same variable names and shapes).
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        let dev = self.vars.first().map(|v| v.device().clone()).unwrap_or(candle_core::Device::Cpu);
+        let map = candle_core::safetensors::load(path, &dev)
+            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::candle_error(e))))?;
+        let get = |k: &str| {
+            map.get(k).ok_or_else(|| Error::Invalid(format!("{}: optimiser state lacks `{k}`", path.display())))
+        };
+        for (i, name) in self.names.iter().enumerate() {
+            self.m[i].set(get(&format!("m.{name}"))?).hire()?;
+            self.v[i].set(get(&format!("v.{name}"))?).hire()?;
+        }
+        self.steps = get("steps")?.to_vec1::<f64>().hire()?.first().copied().unwrap_or(0.0) as u64;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::init::Init;
+    use crate::layers::Builder;
+    use candle_core::{Device, Module};
+    use candle_nn::Optimizer;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    fn model(seed: u64) -> (VarMap, crate::layers::Linear) {
+        let vm = VarMap::new();
+        let mut rng = StdRng::seed_from_u64(seed);
+        let l = Builder::new(&vm, &Device::Cpu, &mut rng).linear("l", 3, 2, Init::relu()).unwrap();
+        (vm, l)
+    }
+
+    fn loss(l: &crate::layers::Linear) -> Tensor {
+        let x = Tensor::new(&[[1f32, -2., 0.5], [0.3, 0.1, -1.]], &Device::Cpu).unwrap();
+        l.forward(&x).unwrap().sqr().unwrap().sum_all().unwrap()
+    }
+
+    fn flat(vm: &VarMap) -> Vec<f32> {
+        sorted_vars(vm)
+            .iter()
+            .flat_map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn adam_matches_candle_adamw_without_weight_decay() {
+        let (vm1, l1) = model(1);
+        let (vm2, l2) = model(1);
+        let mut ours = Adam::new(&vm1, AdamConfig { lr: 0.01, eps: 1e-5, ..Default::default() }).unwrap();
+        let params = candle_nn::ParamsAdamW { lr: 0.01, eps: 1e-5, weight_decay: 0.0, ..Default::default() };
+        let mut theirs = candle_nn::AdamW::new(vm2.all_vars(), params).unwrap();
+        for _ in 0..5 {
+            ours.backward_step(&loss(&l1), None).unwrap();
+            theirs.backward_step(&loss(&l2)).unwrap();
+        }
+        assert_eq!(flat(&vm1), flat(&vm2));
+        assert_eq!(ours.steps(), 5);
+    }
+
+    #[test]
+    fn clipping_scales_to_max_norm_and_reports_the_original_norm() {
+        let (vm, l) = model(2);
+        let vars: Vec<Var> = sorted_vars(&vm).into_iter().map(|(_, v)| v).collect();
+        let mut grads = loss(&l).backward().unwrap();
+        let before = grad_norm(&grads, &vars).unwrap();
+        // Hand-computed norm over all gradient entries.
+        let manual: f32 = vars
+            .iter()
+            .flat_map(|v| grads.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .map(|x| x * x)
+            .sum::<f32>()
+            .sqrt();
+        assert!((before - manual).abs() < 1e-4 * manual);
+        assert!(before > 0.5, "test needs a norm above the clip level, got {before}");
+        let reported = clip_grad_norm(&mut grads, &vars, 0.5).unwrap();
+        assert_eq!(reported, before);
+        let after = grad_norm(&grads, &vars).unwrap();
+        assert!((after - 0.5).abs() < 1e-4, "clipped norm {after}");
+        // Below the threshold nothing changes.
+        let again = clip_grad_norm(&mut grads, &vars, 10.0).unwrap();
+        assert!((grad_norm(&grads, &vars).unwrap() - again).abs() < 1e-6);
+    }
+
+    #[test]
+    fn optimiser_state_round_trips() {
+        let (vm1, l1) = model(3);
+        let mut a = Adam::new(&vm1, AdamConfig::default()).unwrap();
+        a.backward_step(&loss(&l1), Some(0.5)).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("adam.safetensors");
+        a.save(&p).unwrap();
+        let (vm2, l2) = model(3);
+        let mut b = Adam::new(&vm2, AdamConfig::default()).unwrap();
+        b.backward_step(&loss(&l2), Some(0.5)).unwrap();
+        // Diverge b's moments, then restore them from a's file.
+        b.backward_step(&loss(&l2), Some(0.5)).unwrap();
+        b.load(&p).unwrap();
+        assert_eq!(b.steps(), 1);
+        // Same params + same moments => identical next step.
+        vm2.data().lock().unwrap().iter().for_each(|(k, v)| v.set(vm1.data().lock().unwrap()[k].as_tensor()).unwrap());
+        a.backward_step(&loss(&l1), Some(0.5)).unwrap();
+        b.backward_step(&loss(&l2), Some(0.5)).unwrap();
+        assert_eq!(flat(&vm1), flat(&vm2));
+    }
+}
