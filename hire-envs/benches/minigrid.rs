@@ -1,0 +1,2 @@
+//! MiniGrid throughput (filled in below).
+fn main() {}

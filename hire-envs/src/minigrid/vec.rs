@@ -1,0 +1,208 @@
+//! `N` MiniGrid envs behind [`hire_core::VecEnv`], and their registration.
+
+use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, VecEnv};
+
+use super::config::{self, Family};
+use super::env::MiniGridEnv;
+
+/// A batch of MiniGrid envs stepped together with auto-reset.
+///
+/// Env `i` is seeded `seed + i` by [`reset`](VecEnv::reset); when an episode ends the env is
+/// reset in the same step *without* a seed (the generator stream continues, as gymnasium's
+/// auto-reset does), [`obs`](VecEnv::obs) then holds the new episode's first observation and
+/// [`final_obs`](VecEnv::final_obs) the true last one. Observations of all envs live in one
+/// contiguous `u8` buffer.
+#[derive(Debug, Clone)]
+pub struct MiniGridVec {
+    envs: Vec<MiniGridEnv>,
+    space: ObsSpace,
+    obs_len: usize,
+    obs: Vec<u8>,
+    final_obs: Vec<u8>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    finished: Vec<EpisodeStats>,
+    ep_ret: Vec<f64>,
+    ep_len: Vec<u64>,
+    /// Dynamic-Obstacles maps every action id to a valid one; other families reject ids > 6.
+    any_action: bool,
+}
+
+impl MiniGridVec {
+    /// `num_envs` copies of env `id`, reset with seeds `0..num_envs`.
+    pub fn new(id: &str, num_envs: usize, fully_observable: bool) -> Result<Self> {
+        if num_envs == 0 {
+            return Err(Error::Env("num_envs must be at least 1".into()));
+        }
+        let mut proto = MiniGridEnv::new(id)?;
+        proto.set_fully_observable(fully_observable);
+        let obs_len = proto.obs_len();
+        let space = if fully_observable {
+            ObsSpace::image(proto.width(), proto.height(), 3, 10.0)
+        } else {
+            ObsSpace::image(7, 7, 3, 10.0)
+        };
+        let any_action = matches!(proto.config().family, Family::DynamicObstacles { .. });
+        let mut v = MiniGridVec {
+            envs: vec![proto; num_envs],
+            space,
+            obs_len,
+            obs: vec![0; num_envs * obs_len],
+            final_obs: vec![0; num_envs * obs_len],
+            rewards: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            finished: Vec::with_capacity(num_envs),
+            ep_ret: vec![0.0; num_envs],
+            ep_len: vec![0; num_envs],
+            any_action,
+        };
+        v.reset(0)?;
+        Ok(v)
+    }
+
+    /// The envs (read-only: positions, missions, rendering).
+    pub fn envs(&self) -> &[MiniGridEnv] {
+        &self.envs
+    }
+}
+
+impl VecEnv for MiniGridVec {
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    fn obs_space(&self) -> ObsSpace {
+        self.space.clone()
+    }
+
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace { n: self.envs[0].n_actions() as usize }
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<()> {
+        let n = self.obs_len;
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            env.reset(Some(seed.wrapping_add(i as u64)))?;
+            env.write_obs(&mut self.obs[i * n..(i + 1) * n]);
+        }
+        self.final_obs.copy_from_slice(&self.obs);
+        self.rewards.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.ep_ret.fill(0.0);
+        self.ep_len.fill(0);
+        self.finished.clear();
+        Ok(())
+    }
+
+    fn step(&mut self, actions: &[u32]) -> Result<()> {
+        if actions.len() != self.envs.len() {
+            return Err(Error::Env(format!("step: got {} actions for {} envs", actions.len(), self.envs.len())));
+        }
+        if !self.any_action
+            && let Some(&a) = actions.iter().find(|&&a| a > 6)
+        {
+            return Err(Error::Env(format!("step: invalid action {a} (valid: 0..7)")));
+        }
+        self.finished.clear();
+        let n = self.obs_len;
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            let r = env.step_core(actions[i])?;
+            let (obs, fin) = (&mut self.obs[i * n..(i + 1) * n], &mut self.final_obs[i * n..(i + 1) * n]);
+            env.write_obs(fin);
+            self.rewards[i] = r.reward as f32;
+            self.terminated[i] = r.terminated;
+            self.truncated[i] = r.truncated;
+            self.ep_ret[i] += r.reward;
+            self.ep_len[i] += 1;
+            if r.terminated || r.truncated {
+                self.finished.push(EpisodeStats {
+                    env: i,
+                    ret: self.ep_ret[i],
+                    length: self.ep_len[i],
+                    success: r.terminated && r.reward > 0.0,
+                });
+                self.ep_ret[i] = 0.0;
+                self.ep_len[i] = 0;
+                env.reset(None)?;
+                env.write_obs(obs);
+            } else {
+                obs.copy_from_slice(fin);
+            }
+        }
+        Ok(())
+    }
+
+    fn obs(&self) -> ObsRef<'_> {
+        ObsRef::U8(&self.obs)
+    }
+
+    fn final_obs(&self) -> ObsRef<'_> {
+        ObsRef::U8(&self.final_obs)
+    }
+
+    fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+
+    fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    fn finished(&self) -> &[EpisodeStats] {
+        &self.finished
+    }
+
+    fn render(&self, env: usize, tile: usize) -> Option<(usize, usize, Vec<u8>)> {
+        let e = self.envs.get(env)?;
+        let img = crate::render::render_rgb(e, tile, true);
+        Some((img.height, img.width, img.data))
+    }
+}
+
+fn build_vec(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
+    Ok(Box::new(MiniGridVec::new(id, opts.num_envs, opts.fully_observable)?))
+}
+
+/// One registry entry per MiniGrid family; sizes come from the id.
+macro_rules! register_family {
+    ($name:literal, $summary:literal) => {
+        hire_core::inventory::submit! {
+            hire_core::EnvFamily {
+                name: concat!("minigrid/", $name),
+                summary: $summary,
+                crate_name: env!("CARGO_PKG_NAME"),
+                preset: "minigrid",
+                known_ids: || config::known_ids($name),
+                accepts: |id| config::family_name_of(id) == Some($name),
+                build: build_vec,
+            }
+        }
+    };
+}
+
+register_family!("Empty", "empty room, goal in the far corner (Empty-{n}x{n}, Empty-Random-{n}x{n})");
+register_family!("DoorKey", "pick up the key, unlock the door, reach the goal (DoorKey-{n}x{n})");
+register_family!("KeyCorridor", "find the key, unlock a room off the corridor, pick up the ball (KeyCorridorS{S}R{R})");
+register_family!("MultiRoom", "a chain of rooms joined by doors (MultiRoom-N{N}-S{S})");
+register_family!("FourRooms", "four rooms, random agent and goal");
+register_family!("LockedRoom", "fetch the key from one room to open the locked room");
+register_family!("Dynamic-Obstacles", "reach the goal among moving balls, 3 actions (Dynamic-Obstacles-{n}x{n})");
+register_family!("Unlock", "open the locked door");
+register_family!("UnlockPickup", "unlock the door and pick up the box");
+register_family!("BlockedUnlockPickup", "move the ball, unlock the door, pick up the box");
+register_family!("ObstructedMaze", "blocked and locked doors, keys in boxes; find the blue ball");
+register_family!("DistShift", "reach the goal past lava strips");
+register_family!("LavaGap", "cross a lava wall through its gap (LavaGapS{n})");
+register_family!("Crossing", "cross rivers of walls or lava (SimpleCrossingS{n}N{k}, LavaCrossingS{n}N{k})");
+register_family!("RedBlueDoors", "open the red door, then the blue one (RedBlueDoors-{n}x{n})");
+register_family!("Fetch", "pick up the named object (Fetch-{n}x{n}-N{k})");
+register_family!("GoToDoor", "stand next to the named door and say done (GoToDoor-{n}x{n})");
+register_family!("PutNear", "put one object next to another (PutNear-{n}x{n}-N{k})");
+register_family!("Memory", "remember the start object and go to its match (MemoryS{n}, MemoryS{n}Random)");
