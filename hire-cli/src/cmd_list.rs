@@ -21,25 +21,25 @@ pub struct ListArgs {
 pub fn run(a: ListArgs) -> Result<(), Failure> {
     let all = a.what.is_none();
     if all || matches!(a.what, Some(What::Rewards)) {
-        println!("rewards:");
+        say!("rewards:");
         for r in registry::rewards() {
-            println!("  {:<2} {:<13} {:<14} {}", r.code.unwrap_or("-"), r.name, format!("[{}]", r.crate_name), r.summary);
+            say!("  {:<2} {:<13} {:<14} {}", r.code.unwrap_or("-"), r.name, format!("[{}]", r.crate_name), r.summary);
         }
     }
     if all || matches!(a.what, Some(What::Fusions)) {
-        println!("fusions:");
+        say!("fusions:");
         for f in registry::fusions() {
-            println!("  {:<2} {:<13} {:<14} {}", f.code, f.name, format!("[{}]", f.crate_name), f.summary);
+            say!("  {:<2} {:<13} {:<14} {}", f.code, f.name, format!("[{}]", f.crate_name), f.summary);
         }
     }
     if all || matches!(a.what, Some(What::Envs)) {
-        println!("envs:");
+        say!("envs:");
         for e in registry::env_families() {
             let ids = (e.known_ids)();
             let shown: Vec<&str> = ids.iter().take(6).map(|s| s.as_str()).collect();
             let more = if ids.len() > shown.len() { format!(", ... ({} ids)", ids.len()) } else { String::new() };
-            println!("  {:<28} preset {:<9} {}", e.name, e.preset, e.summary);
-            println!("  {:<28} e.g. {}{more}", "", shown.join(", "));
+            say!("  {:<28} preset {:<9} {}", e.name, e.preset, e.summary);
+            say!("  {:<28} e.g. {}{more}", "", shown.join(", "));
         }
     }
     Ok(())

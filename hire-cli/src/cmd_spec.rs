@@ -19,14 +19,14 @@ fn describe(spec: &Spec, depth: usize, weight: Option<f32>) {
     let pad = "  ".repeat(depth + 1);
     let w = weight.filter(|w| *w != 1.0).map(|w| format!("{w} * ")).unwrap_or_default();
     match spec {
-        Spec::Extrinsic => println!("{pad}extrinsic only (no intrinsic reward)"),
+        Spec::Extrinsic => say!("{pad}extrinsic only (no intrinsic reward)"),
         Spec::Reward(name) => match registry::find_reward(name) {
-            Some(e) => println!("{pad}{w}{:<2} {:<13} {} — {}", e.code.unwrap_or("-"), e.name, e.display, e.summary),
-            None => println!("{pad}{w}{name}"),
+            Some(e) => say!("{pad}{w}{:<2} {:<13} {} — {}", e.code.unwrap_or("-"), e.name, e.display, e.summary),
+            None => say!("{pad}{w}{name}"),
         },
         Spec::Fuse { strategy, members } => {
             let f = registry::find_fusion(strategy);
-            println!("{pad}{w}{strategy} {} over {} members:", f.map(|f| f.name).unwrap_or("?"), members.len());
+            say!("{pad}{w}{strategy} {} over {} members:", f.map(|f| f.name).unwrap_or("?"), members.len());
             for Member { weight, spec } in members {
                 describe(spec, depth + 1, Some(*weight));
             }
@@ -54,22 +54,22 @@ pub fn run(a: SpecArgs) -> Result<(), Failure> {
         };
         let rw = paper_rewards();
         let list = candidates(&code, n, &rw);
-        println!("HIRE-{code}{n}: {} candidates over {}", list.len(), rw.join(", "));
+        say!("HIRE-{code}{n}: {} candidates over {}", list.len(), rw.join(", "));
         for c in list {
-            println!("  {c}");
+            say!("  {c}");
         }
         return Ok(());
     }
-    println!("canonical: {spec}");
+    say!("canonical: {spec}");
     match &spec {
         Spec::Fuse { strategy, .. } => {
             let name = registry::find_fusion(strategy).map(|f| f.name).unwrap_or("?");
-            println!("strategy:  {strategy} ({name})");
+            say!("strategy:  {strategy} ({name})");
         }
-        Spec::Reward(_) => println!("strategy:  single reward"),
-        Spec::Extrinsic => println!("strategy:  none"),
+        Spec::Reward(_) => say!("strategy:  single reward"),
+        Spec::Extrinsic => say!("strategy:  none"),
     }
-    println!("members:");
+    say!("members:");
     describe(&spec, 0, None);
     if spec.rewards().is_empty() && !matches!(spec, Spec::Extrinsic) {
         return Err(Error::Invalid("spec has no rewards".into()).into());

@@ -17,6 +17,15 @@ use hire_envs as _;
 use hire_fusion as _;
 use hire_rewards as _;
 
+/// `println!` that never panics: a closed pipe (`hire list | head`) just ends the output.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($t)*);
+    }};
+}
+
+mod cmd_env;
 mod cmd_list;
 mod cmd_spec;
 
@@ -35,6 +44,8 @@ pub enum Command {
     List(cmd_list::ListArgs),
     /// Parse a spec and show its canonical form and members, or a family's candidates.
     Spec(cmd_spec::SpecArgs),
+    /// Environment tools: replay reference traces, render layouts.
+    Env(cmd_env::EnvArgs),
 }
 
 /// A command failure with its exit status: 2 for bad input (nothing was run), 1 otherwise.
@@ -67,6 +78,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::List(a) => cmd_list::run(a),
         Command::Spec(a) => cmd_spec::run(a),
+        Command::Env(a) => cmd_env::run(a),
     }
 }
 
