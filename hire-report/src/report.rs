@@ -278,6 +278,10 @@ pub fn load_runs(dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>)> {
     let mut runs = Vec::new();
     let mut warnings = Vec::new();
     for env_dir in sorted_dirs(dir)? {
+        // The sweep's own folders sit beside the env folders.
+        if env_dir.file_name().and_then(|n| n.to_str()).is_some_and(|n| n == "logs" || n == "slurm-logs") {
+            continue;
+        }
         for spec_dir in sorted_dirs(&env_dir).unwrap_or_default() {
             for seed_dir in sorted_dirs(&spec_dir).unwrap_or_default() {
                 if !seed_dir.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("seed")) {

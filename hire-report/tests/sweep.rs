@@ -127,7 +127,7 @@ sleep 0.4
 if [ "$ENV" = Bad ]; then echo "error: env Bad exploded" >&2; exit 3; fi
 DIR="$OUT/$ENV/${SPEC//\*/x}/seed$SEED"
 mkdir -p "$DIR"
-printf '{"spec":"%s","env":"%s","seed":%s,"steps":64,"wall_s":0.4,"sps":160.0,"episodes":2,"return_mean":0.5,"success_rate":0.5,"components":{}}' "$SPEC" "$ENV" "$SEED" > "$DIR/summary.json"
+printf '{"spec":"%s","env":"%s","seed":%s,"steps":64,"wall_s":0.4,"sps":160.0,"episodes":2,"return_mean":0.%s,"success_rate":0.5,"components":{}}' "$SPEC" "$ENV" "$SEED" "$((SEED + 1))" > "$DIR/summary.json"
 echo "end $(date +%s%N) $SPEC $ENV $SEED" >> "$LOG"
 "#;
     std::fs::write(&path, script).unwrap();
@@ -198,6 +198,18 @@ fn run_local_runs_in_parallel_skips_done_and_records_failures() {
     for r in plan.iter().filter(|r| r.env == "A") {
         assert!(r.is_done(&out), "{}", r.spec);
     }
+    // The report reads the sweep's output (logs/ and manifest.json beside the env folders).
+    let report = hire_report::write_report(
+        &out,
+        &tmp.path().join("report"),
+        &hire_report::ReportOptions { reps: 50, ..Default::default() },
+    )
+    .unwrap();
+    // The run that was "done" before the sweep holds `{}`: reported as unreadable, not fatal.
+    assert_eq!((report.runs, report.envs, report.candidates), (5, 1, 2));
+    assert_eq!(report.warnings.len(), 1, "{:?}", report.warnings);
+    let ranking = std::fs::read_to_string(tmp.path().join("report/tables/ranking-A.csv")).unwrap();
+    assert_eq!(ranking.lines().count(), 1 + 2);
     // Second call: only the failed run is tried again, and its attempts count on.
     std::fs::remove_file(tmp.path().join("calls.log")).unwrap();
     let again = run_local(&plan, &opts).unwrap();
