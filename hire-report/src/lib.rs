@@ -11,6 +11,24 @@
 //! - [`stats`]: the statistics themselves (IQM, mean, median, optimality gap, profiles, bootstrap).
 //!
 //! The crate depends only on hire-core: the CLI links the rewards and passes nothing else.
+//!
+//! # For the CLI
+//! - `hire sweep`: [`sweep::expand`]`(specs, &envs, `[`sweep::parse_seeds`]`(s)?)`, then either
+//!   [`run_local`] with [`LocalOptions`] (`hire_bin` = `std::env::current_exe()`) or
+//!   [`write_slurm`] with [`SlurmOptions`] and, for `--submit`, [`submit`]`(&job.script)`.
+//!   Each run is `hire run SPEC --env ENV --seed S --out OUT --threads T` plus
+//!   `--resume RUN_DIR` (a checkpoint exists) or `--force` (a directory without checkpoint or
+//!   summary exists), plus the extra arguments (`--steps N`, ...): [`sweep::run_args`].
+//! - `hire run` writes its `summary.json` with [`RunSummary::write`].
+//! - `hire report DIR --out R`: [`write_report`]; `hire report --scores F --out R.json`:
+//!   [`score_report`] with [`scores::parse_reps`] / [`scores::parse_taus`]
+//!   (defaults [`scores::DEFAULT_REPS`], [`scores::DEFAULT_TAUS`]).
+//!
+//! # Plot text
+//! plotters' `ttf` feature needs fontconfig and freetype; hire-report uses the pure-Rust
+//! `ab_glyph` feature and loads a TrueType font at run time: [`ReportOptions::font`], else
+//! `$HIRE_FONT`, else DejaVu Sans / Liberation Sans at their usual system paths. Without a font
+//! the plots are drawn text-free and report.md says so; every plot has a table with its numbers.
 
 mod fsutil;
 mod plot;

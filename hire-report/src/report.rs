@@ -13,7 +13,8 @@
 //!   rewards), as the paper's "each strategy corresponds to eleven reward candidates"; singles
 //!   ("Baseline") and extrinsic are shown beside them;
 //! - the proportion of each strategy in the top 1/5/10/20 candidates per env (the paper's tables:
-//!   counts over all envs divided by k times the number of envs), and the best candidate per env;
+//!   counts over all envs divided by k times the number of envs, or by the candidates of an env
+//!   that has fewer than k), and the best candidate per env;
 //! - the quantity-level comparison: HIRE-1..4 grouped by the number of fused rewards over all
 //!   strategies, IQM with intervals, per strategy, and the CDF of normalised run scores;
 //! - SPS by number of fused rewards (the compute-efficiency figure).
@@ -620,7 +621,7 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         t.rows.push(row);
     }
     md.push_str("## Proportion of each strategy in the top candidates\n\n");
-    md.push_str("Per env the candidates are ranked by mean final score; a cell is the share of a strategy among the top k of every env (count over all envs / (k x envs)). Highest in bold.\n\n");
+    md.push_str("Per env the candidates are ranked by mean final score; a cell is the share of a strategy among the top k of every env (its count over all envs / (k x envs); an env with fewer than k candidates contributes all of them). Highest in bold.\n\n");
     md.push_str(&w.table("top-candidates", "Proportion of each strategy in the top candidates", &t)?);
     md.push_str("\n([CSV](tables/top-candidates.csv))\n\n");
 

@@ -312,3 +312,25 @@ fn slurm_script_and_task_list() {
     }
     assert!(write_slurm(&plan, &opts).unwrap_err().to_string().contains("nothing to submit"));
 }
+
+#[test]
+fn submit_parses_the_job_id_and_records_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = fake_hire(tmp.path());
+    let out = tmp.path().join("shared");
+    let plan = expand("N", &envs(&["A"]), 0..1).unwrap();
+    let job =
+        write_slurm(&plan, &SlurmOptions { out_dir: out.clone(), hire_bin: bin, ..SlurmOptions::default() }).unwrap();
+    let sbatch = tmp.path().join("sbatch");
+    std::fs::write(&sbatch, "#!/bin/bash\n[ \"$1\" = --parsable ] && [ -f \"$2\" ] && echo '4242;hirelocal'\n")
+        .unwrap();
+    std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+    assert_eq!(hire_report::sweep::submit_with(&sbatch, &job.script).unwrap(), "4242");
+    assert_eq!(Manifest::load(&job.manifest).unwrap().job_id.as_deref(), Some("4242"));
+    let failing = tmp.path().join("sbatch-fail");
+    std::fs::write(&failing, "#!/bin/bash\necho 'sbatch: error: invalid partition' >&2; exit 1\n").unwrap();
+    std::fs::set_permissions(&failing, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let e = hire_report::sweep::submit_with(&failing, &job.script).unwrap_err().to_string();
+    assert!(e.contains("invalid partition") && e.lines().count() == 1, "{e}");
+    assert!(hire_report::sweep::submit_with(&tmp.path().join("none"), &job.script).is_err());
+}
