@@ -191,7 +191,7 @@ impl NpRng {
             self.bad_range.get_or_insert((low, high));
             low
         } else {
-            let rng = (high as i128 - low as i128 - 1) as u64;
+            let rng = high.wrapping_sub(low).wrapping_sub(1) as u64;
             let off = if rng == 0 {
                 0
             } else if rng < u32::MAX as u64 {
@@ -203,7 +203,7 @@ impl NpRng {
             } else {
                 self.next_u64()
             };
-            (low as i128 + off as i128) as i64
+            low.wrapping_add(off as i64)
         };
         if let Some(log) = self.log.as_mut() {
             log.push(vec![0, low, high, v]);
