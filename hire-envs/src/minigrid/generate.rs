@@ -47,6 +47,8 @@ pub(crate) struct Scratch {
     chain_cur: Vec<ChainRoom>,
     placed: Vec<(i32, i32)>,
     kinds: Vec<(u8, u8)>,
+    seen: Vec<bool>,
+    stack: Vec<usize>,
     /// Outer attempts of the last MultiRoom generation.
     pub multiroom_attempts: u64,
 }
@@ -59,6 +61,14 @@ enum Reject {
     NextToAgent,
     /// PutNear: Chebyshev distance <= 1 from an object placed before (`scratch.placed`).
     NearPlaced,
+}
+
+/// Removes and returns `list[k]` from the first `len` entries, keeping their order
+/// (Python's `list.remove` on a sorted list).
+fn take_at(list: &mut [u8; 6], len: usize, k: usize) -> u8 {
+    let v = list[k];
+    list.copy_within(k + 1..len, k);
+    v
 }
 
 fn fail(msg: impl Into<String>) -> Error {
@@ -348,10 +358,10 @@ impl MiniGridEnv {
         };
         let (gx, gy) = rand_pos(self, locked);
         self.set(gx, gy, obj::GOAL);
-        let mut colors: Vec<u8> = SORTED_COLORS.to_vec();
+        let mut colors = SORTED_COLORS;
         let mut room_colors = [0u8; 6];
         for (k, room) in rooms.iter().enumerate() {
-            let c = colors.remove(self.rng.below(colors.len()));
+            let c = take_at(&mut colors, 6 - k, self.rng.below(6 - k));
             room_colors[k] = c;
             let st = if k == locked { state::LOCKED } else { state::CLOSED };
             self.set(room.2.0, room.2.1, obj::door(c, st));
@@ -893,8 +903,18 @@ impl MiniGridEnv {
         let (size, rows, cols) = self.scratch.rg;
         let n = (rows * cols) as usize;
         let start = self.room_index(self.ax / (size - 1), self.ay / (size - 1))?;
-        let mut seen = vec![false; n];
-        let mut stack = Vec::with_capacity(n);
+        let mut seen = std::mem::take(&mut self.scratch.seen);
+        let mut stack = std::mem::take(&mut self.scratch.stack);
+        seen.resize(n, false);
+        let res = self.connect_loop(start, &mut seen, &mut stack);
+        self.scratch.seen = seen;
+        self.scratch.stack = stack;
+        res
+    }
+
+    fn connect_loop(&mut self, start: usize, seen: &mut [bool], stack: &mut Vec<usize>) -> Result<()> {
+        let (_, rows, cols) = self.scratch.rg;
+        let n = seen.len();
         let mut itrs = 0;
         loop {
             if itrs > 5000 {
@@ -982,10 +1002,10 @@ impl MiniGridEnv {
     /// ObstructedMazeEnv's base: RoomGrid plus a random order of all six colors.
     fn obstructed_base(&mut self, rows: i32, cols: i32) -> [u8; 6] {
         self.roomgrid(6, rows, cols);
-        let mut lst = SORTED_COLORS.to_vec();
+        let mut lst = SORTED_COLORS;
         let mut out = [0u8; 6];
-        for o in out.iter_mut() {
-            *o = lst.remove(self.rng.below(lst.len()));
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = take_at(&mut lst, 6 - k, self.rng.below(6 - k));
         }
         self.set_mission(format_args!("pick up the blue ball"));
         out
