@@ -127,7 +127,7 @@ sleep 0.4
 if [ "$ENV" = Bad ]; then echo "error: env Bad exploded" >&2; exit 3; fi
 DIR="$OUT/$ENV/${SPEC//\*/x}/seed$SEED"
 mkdir -p "$DIR"
-printf '{"spec":"%s","env":"%s","seed":%s,"steps":64,"wall_s":0.4,"sps":160.0,"episodes":2,"return_mean":0.5,"success_rate":0.5,"components":{}}' "$SPEC" "$ENV" "$SEED" > "$DIR/summary.json"
+printf '{"spec":"%s","env":"%s","seed":%s,"steps":64,"wall_s":0.4,"sps":160.0,"episodes":2,"return_mean":0.%s,"success_rate":0.5,"components":{}}' "$SPEC" "$ENV" "$SEED" "$((SEED + 1))" > "$DIR/summary.json"
 echo "end $(date +%s%N) $SPEC $ENV $SEED" >> "$LOG"
 "#;
     std::fs::write(&path, script).unwrap();
@@ -198,6 +198,18 @@ fn run_local_runs_in_parallel_skips_done_and_records_failures() {
     for r in plan.iter().filter(|r| r.env == "A") {
         assert!(r.is_done(&out), "{}", r.spec);
     }
+    // The report reads the sweep's output (logs/ and manifest.json beside the env folders).
+    let report = hire_report::write_report(
+        &out,
+        &tmp.path().join("report"),
+        &hire_report::ReportOptions { reps: 50, ..Default::default() },
+    )
+    .unwrap();
+    // The run that was "done" before the sweep holds `{}`: reported as unreadable, not fatal.
+    assert_eq!((report.runs, report.envs, report.candidates), (5, 1, 2));
+    assert_eq!(report.warnings.len(), 1, "{:?}", report.warnings);
+    let ranking = std::fs::read_to_string(tmp.path().join("report/tables/ranking-A.csv")).unwrap();
+    assert_eq!(ranking.lines().count(), 1 + 2);
     // Second call: only the failed run is tried again, and its attempts count on.
     std::fs::remove_file(tmp.path().join("calls.log")).unwrap();
     let again = run_local(&plan, &opts).unwrap();
@@ -299,4 +311,26 @@ fn slurm_script_and_task_list() {
         std::fs::write(d.join("summary.json"), "{}").unwrap();
     }
     assert!(write_slurm(&plan, &opts).unwrap_err().to_string().contains("nothing to submit"));
+}
+
+#[test]
+fn submit_parses_the_job_id_and_records_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = fake_hire(tmp.path());
+    let out = tmp.path().join("shared");
+    let plan = expand("N", &envs(&["A"]), 0..1).unwrap();
+    let job =
+        write_slurm(&plan, &SlurmOptions { out_dir: out.clone(), hire_bin: bin, ..SlurmOptions::default() }).unwrap();
+    let sbatch = tmp.path().join("sbatch");
+    std::fs::write(&sbatch, "#!/bin/bash\n[ \"$1\" = --parsable ] && [ -f \"$2\" ] && echo '4242;hirelocal'\n")
+        .unwrap();
+    std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+    assert_eq!(hire_report::sweep::submit_with(&sbatch, &job.script).unwrap(), "4242");
+    assert_eq!(Manifest::load(&job.manifest).unwrap().job_id.as_deref(), Some("4242"));
+    let failing = tmp.path().join("sbatch-fail");
+    std::fs::write(&failing, "#!/bin/bash\necho 'sbatch: error: invalid partition' >&2; exit 1\n").unwrap();
+    std::fs::set_permissions(&failing, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let e = hire_report::sweep::submit_with(&failing, &job.script).unwrap_err().to_string();
+    assert!(e.contains("invalid partition") && e.lines().count() == 1, "{e}");
+    assert!(hire_report::sweep::submit_with(&tmp.path().join("none"), &job.script).is_err());
 }
