@@ -5,7 +5,8 @@ use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use hire_core::norm::{ObsNorm, RunningMeanStd};
-use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result};
+use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result, Rollout};
+use hire_nn::{EncoderKind, Init};
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -30,50 +31,46 @@ pub enum EncoderChoice {
     Mlp,
 }
 
-/// Encoder kinds after `auto` is resolved.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Encoder {
-    Minigrid,
-    Mnih,
-    Espeholt,
-    Mlp,
-}
-
 impl EncoderChoice {
-    /// Resolve `auto` against the observation space, and check that the choice fits it.
-    pub fn resolve(self, space: &ObsSpace) -> Result<Encoder> {
-        let image = space.is_image();
-        let min_side = if image { space.shape[0].min(space.shape[1]) } else { 0 };
-        let enc = match self {
-            EncoderChoice::Auto if !image => Encoder::Mlp,
-            // The mnih stack (8/4, 4/2, 3/1) needs at least 36 pixels a side.
-            EncoderChoice::Auto if min_side >= 36 => Encoder::Mnih,
-            EncoderChoice::Auto => Encoder::Minigrid,
-            EncoderChoice::Minigrid => Encoder::Minigrid,
-            EncoderChoice::Mnih => Encoder::Mnih,
-            EncoderChoice::Espeholt => Encoder::Espeholt,
-            EncoderChoice::Mlp => Encoder::Mlp,
-        };
-        let fits = match enc {
-            Encoder::Mlp => true,
-            Encoder::Minigrid => image && min_side >= 4,
-            Encoder::Mnih => image && min_side >= 36,
-            Encoder::Espeholt => image,
-        };
-        if !fits {
-            return Err(Error::Config(format!(
-                "encoder: {enc:?} does not fit observations of shape {:?}",
-                space.shape
-            )));
+    /// Resolve `auto` against the observation space (hire-nn checks that the network fits).
+    pub fn resolve(self, space: &ObsSpace) -> EncoderKind {
+        match self {
+            EncoderChoice::Auto => EncoderKind::for_rewards(space),
+            EncoderChoice::Minigrid => EncoderKind::Minigrid,
+            EncoderChoice::Mnih => EncoderKind::Mnih,
+            EncoderChoice::Espeholt => EncoderKind::Espeholt,
+            EncoderChoice::Mlp => EncoderKind::Mlp,
         }
-        Ok(enc)
     }
 }
 
 /// The latent size: the configured one, or 512 with the MiniGrid encoder (the authors' MiniGrid
 /// runs) and the library's per-module default otherwise.
-pub fn latent_for(cfg: Option<usize>, enc: Encoder, library_default: usize) -> usize {
-    cfg.unwrap_or(if enc == Encoder::Minigrid { 512 } else { library_default })
+pub fn latent_for(cfg: Option<usize>, enc: EncoderKind, library_default: usize) -> usize {
+    cfg.unwrap_or(if enc == EncoderKind::Minigrid { 512 } else { library_default })
+}
+
+/// Weight initialisation of a module's networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum WeightInit {
+    /// Orthogonal with `init_gain`, zero biases (§11: every module).
+    #[default]
+    Orthogonal,
+    /// The library's "default" uniform init.
+    Default,
+    /// PyTorch's real default.
+    Torch,
+}
+
+impl WeightInit {
+    pub fn to_nn(self, gain: f64) -> Init {
+        match self {
+            WeightInit::Orthogonal => Init::Orthogonal { gain },
+            WeightInit::Default => Init::Default,
+            WeightInit::Torch => Init::Torch,
+        }
+    }
 }
 
 /// Per-module observation normaliser: running standardisation clipped to ±5, or division by the
@@ -159,6 +156,39 @@ pub fn next_obs_index(steps: usize, envs: usize, extra: &[usize]) -> Vec<u32> {
     idx
 }
 
+/// Check a rollout against what the module was built for.
+pub fn check_rollout(name: &str, r: &Rollout, envs: usize, space: &ObsSpace) -> Result<()> {
+    if r.num_envs != envs || r.obs_space.shape != space.shape {
+        return Err(Error::reward(
+            name,
+            format!(
+                "built for {envs} envs of {:?} observations, got a rollout of {} envs of {:?}",
+                space.shape, r.num_envs, r.obs_space.shape
+            ),
+        ));
+    }
+    let n = r.len() * space.len();
+    if r.obs.len() != n || r.next_obs.len() != n || r.actions.len() != r.len() || r.episode_start.len() != r.len() {
+        return Err(Error::reward(name, "rollout buffers do not match its num_steps x num_envs"));
+    }
+    Ok(())
+}
+
+/// Normalised `s_t` rows followed by the `s_{t+1}` rows that differ from `s_{t+1} = obs[t + 1]`,
+/// and where each transition's `s_{t+1}` row is in it.
+pub fn prepare_pairs(norm: &ObsNormalizer, r: &Rollout) -> (Vec<f32>, Vec<u32>) {
+    let len = r.obs_len();
+    let extra = next_obs_extra_rows(&r.obs, &r.next_obs, r.num_steps, r.num_envs, len);
+    let mut x = norm.apply(r.obs.as_ref());
+    x.extend(norm.apply(gather_rows(&r.next_obs, len, &extra).as_ref()));
+    (x, next_obs_index(r.num_steps, r.num_envs, &extra))
+}
+
+/// Seed of the mini-batch sampler for the `u`-th update (derived, so no RNG state needs saving).
+pub fn update_seed(seed: u64, u: u64) -> u64 {
+    seed ^ u.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
 /// Shared training settings (rewards.md §2.1-2.2).
 #[derive(Debug, Clone, Copy)]
 pub struct TrainSettings {
@@ -220,17 +250,9 @@ pub fn rng(seed: u64) -> StdRng {
     StdRng::seed_from_u64(seed)
 }
 
-/// Candle device for a context device (CUDA is not built in; CPU otherwise).
-pub fn device(d: hire_core::Device) -> Result<Device> {
-    match d {
-        hire_core::Device::Cpu => Ok(Device::Cpu),
-        hire_core::Device::Cuda(i) => Device::new_cuda(i).map_err(Error::backend),
-    }
-}
-
-/// Backend error conversion.
+/// Backend error conversion (one line).
 pub fn be(e: candle_core::Error) -> Error {
-    Error::backend(e)
+    hire_nn::candle_error(e)
 }
 
 /// Contiguous f32 copy of a tensor (any rank).
@@ -303,12 +325,12 @@ mod tests {
 
     #[test]
     fn encoder_auto_follows_the_space() {
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(7, 7, 3, 10.0)).unwrap(), Encoder::Minigrid);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(64, 64, 3, 255.0)).unwrap(), Encoder::Mnih);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(84, 84, 4, 255.0)).unwrap(), Encoder::Mnih);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::vector(8)).unwrap(), Encoder::Mlp);
-        let e = EncoderChoice::Mnih.resolve(&ObsSpace::image(7, 7, 3, 10.0)).unwrap_err().to_string();
-        assert!(e.contains("encoder"), "{e}");
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(7, 7, 3, 10.0)), EncoderKind::Minigrid);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(64, 64, 3, 255.0)), EncoderKind::Mnih);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(84, 84, 4, 255.0)), EncoderKind::Mnih);
+        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::vector(8)), EncoderKind::Mlp);
+        assert_eq!(latent_for(None, EncoderKind::Minigrid, 128), 512);
+        assert_eq!(latent_for(None, EncoderKind::Mnih, 32), 32);
     }
 
     #[test]

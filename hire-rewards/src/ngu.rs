@@ -1,0 +1,230 @@
+//! NGU, never give up (code `N`; rewards.md §4.5, §11).
+//!
+//! `I_t = n_t * min(max(alpha_t, 1), L)`, `L = 5`, with `n_t` the episodic pseudo-count reward of
+//! `s_t` ([`PseudoCounts`], normalised by its own reward scaler) and the lifelong factor
+//! `alpha_t = 1 + (err_t - mean_err) / std_err` from the RND error `err_t` on `s_{t+1}` ([`Rnd`]),
+//! standardised by running statistics of all errors so far.
+//!
+//! §11 decision: alpha is the NGU paper's standardised error (it can fall below 1 and is then
+//! clipped to 1); the library's `1 + err/std` is >= 1 by construction. The two parts keep the
+//! library's one-step alignment (episodic on `s_t`, lifelong on `s_{t+1}`). HIRE table: obs RMS
+//! (both parts), reward RMS (episodic part), orthogonal init.
+
+use std::path::Path;
+
+use hire_core::norm::{ObsNorm, RewardNorm, RunningMeanStd};
+use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
+use serde::{Deserialize, Serialize};
+
+use crate::common::*;
+use crate::pseudocounts::{PseudoCounts, PseudoCountsConfig};
+use crate::rnd::{Rnd, RndConfig};
+
+/// NGU configuration (§11 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NguConfig {
+    /// Observation normalisation of both parts.
+    pub obs_norm: ObsNorm,
+    /// Reward normalisation of the episodic part (the product is not normalised again).
+    pub rwd_norm: RewardNorm,
+    /// `null`: 512 with the MiniGrid encoder, 32 otherwise (both parts).
+    pub latent: Option<usize>,
+    pub encoder: EncoderChoice,
+    pub weight_init: WeightInit,
+    pub init_gain: f64,
+    pub k: usize,
+    pub kernel_cluster_distance: f32,
+    pub kernel_epsilon: f32,
+    pub c: f32,
+    pub sm: f32,
+    /// NGU's `L`: the lifelong factor is clipped to `[1, L]`.
+    pub max_reward_scaling: f32,
+    pub lr: f64,
+    pub batch_size: usize,
+    pub epochs: usize,
+    pub update_proportion: f32,
+}
+
+impl Default for NguConfig {
+    fn default() -> Self {
+        let p = PseudoCountsConfig::default();
+        Self {
+            obs_norm: ObsNorm::Rms,
+            rwd_norm: RewardNorm::Rms,
+            latent: None,
+            encoder: EncoderChoice::Auto,
+            weight_init: WeightInit::Orthogonal,
+            init_gain: std::f64::consts::SQRT_2,
+            k: p.k,
+            kernel_cluster_distance: p.kernel_cluster_distance,
+            kernel_epsilon: p.kernel_epsilon,
+            c: p.c,
+            sm: p.sm,
+            max_reward_scaling: 5.0,
+            lr: 1e-3,
+            batch_size: 256,
+            epochs: 1,
+            update_proportion: 1.0,
+        }
+    }
+}
+
+impl NguConfig {
+    fn parts(&self, latent_default_rnd: Option<usize>) -> (PseudoCountsConfig, RndConfig) {
+        let episodic = PseudoCountsConfig {
+            obs_norm: self.obs_norm,
+            rwd_norm: self.rwd_norm,
+            latent: self.latent,
+            encoder: self.encoder,
+            weight_init: self.weight_init,
+            init_gain: self.init_gain,
+            k: self.k,
+            kernel_cluster_distance: self.kernel_cluster_distance,
+            kernel_epsilon: self.kernel_epsilon,
+            c: self.c,
+            sm: self.sm,
+            lr: self.lr,
+            batch_size: self.batch_size,
+            epochs: self.epochs,
+            update_proportion: self.update_proportion,
+        };
+        let lifelong = RndConfig {
+            obs_norm: self.obs_norm,
+            // alpha standardises the raw errors itself.
+            rwd_norm: RewardNorm::None,
+            latent: self.latent.or(latent_default_rnd),
+            encoder: self.encoder,
+            weight_init: self.weight_init,
+            init_gain: self.init_gain,
+            lr: self.lr,
+            batch_size: self.batch_size,
+            epochs: self.epochs,
+            update_proportion: self.update_proportion,
+        };
+        (episodic, lifelong)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        check(
+            self.max_reward_scaling.is_finite() && self.max_reward_scaling >= 1.0,
+            "max_reward_scaling",
+            "must be >= 1",
+        )?;
+        let (e, l) = self.parts(None);
+        e.validate()?;
+        l.validate()
+    }
+}
+
+/// The lifelong factor `clip(1 + (err - mean) / std, 1, max)`.
+pub fn lifelong_factor(err: f32, mean: f32, std: f32, max: f32) -> f32 {
+    let a = 1.0 + (err - mean) / std.max(1e-8);
+    if a.is_nan() { 1.0 } else { a.clamp(1.0, max) }
+}
+
+#[derive(Serialize, Deserialize)]
+struct State {
+    err_rms: RunningMeanStd,
+}
+
+/// The NGU module: an episodic [`PseudoCounts`] and a lifelong [`Rnd`], each with its own
+/// normalisers.
+pub struct Ngu {
+    cfg: NguConfig,
+    episodic: PseudoCounts,
+    lifelong: Rnd,
+    err_rms: RunningMeanStd,
+}
+
+impl Ngu {
+    pub fn new(ctx: &RewardContext, cfg: NguConfig) -> Result<Self> {
+        cfg.validate()?;
+        // The library builds both parts at latent 32 (NGU's default), MiniGrid 512.
+        let kind = cfg.encoder.resolve(&ctx.obs_space);
+        let (e, l) = cfg.parts(Some(latent_for(None, kind, 32)));
+        let mut lctx = ctx.clone();
+        lctx.seed = ctx.seed.wrapping_add(0x5EED);
+        Ok(Self {
+            episodic: PseudoCounts::new(ctx, e)?,
+            lifelong: Rnd::new(&lctx, l)?,
+            err_rms: RunningMeanStd::new(1),
+            cfg,
+        })
+    }
+
+    /// The episodic rewards `n` (normalised) and the lifelong factors `alpha` of a rollout.
+    pub fn parts(&mut self, r: &Rollout) -> Result<(RewardMatrix, Vec<f32>)> {
+        let n = self.episodic.compute(r)?;
+        let err = self.lifelong.raw(r)?;
+        self.err_rms.update(&err);
+        let (mean, std) = (self.err_rms.mean[0] as f32, self.err_rms.std(0) as f32);
+        let alpha = err.iter().map(|&e| lifelong_factor(e, mean, std, self.cfg.max_reward_scaling)).collect();
+        Ok((n, alpha))
+    }
+}
+
+impl IntrinsicReward for Ngu {
+    fn name(&self) -> &str {
+        "ngu"
+    }
+
+    fn wants_obs_warmup(&self) -> bool {
+        self.episodic.wants_obs_warmup() || self.lifelong.wants_obs_warmup()
+    }
+
+    fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()> {
+        self.episodic.warmup(obs, count)?;
+        self.lifelong.warmup(obs, count)
+    }
+
+    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
+        let (mut n, alpha) = self.parts(r)?;
+        n.data.iter_mut().zip(&alpha).for_each(|(v, a)| *v *= a);
+        Ok(n)
+    }
+
+    fn update(&mut self, r: &Rollout) -> Result<UpdateStats> {
+        let mut s = self.episodic.update(r)?;
+        s.losses.extend(self.lifelong.update(r)?.losses);
+        Ok(s)
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        for (sub, m) in [("episodic", &self.episodic as &dyn IntrinsicReward), ("lifelong", &self.lifelong)] {
+            let d = dir.join(sub);
+            std::fs::create_dir_all(&d).map_err(|e| hire_core::Error::io(&d, e))?;
+            m.save(&d)?;
+        }
+        save_json(&dir.join("ngu.json"), &State { err_rms: self.err_rms.clone() })
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        self.episodic.load(&dir.join("episodic"))?;
+        self.lifelong.load(&dir.join("lifelong"))?;
+        let st: State = load_json(&dir.join("ngu.json"))?;
+        self.err_rms = st.err_rms;
+        Ok(())
+    }
+}
+
+fn default_config() -> serde_json::Value {
+    serde_json::to_value(NguConfig::default()).unwrap_or_default()
+}
+
+fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
+    Ok(Box::new(Ngu::new(ctx, parse_config("ngu", cfg)?)?))
+}
+
+hire_core::inventory::submit! {
+    hire_core::RewardEntry {
+        name: "ngu",
+        code: Some("N"),
+        display: "NGU",
+        summary: "episodic pseudo-count times the clipped lifelong RND factor",
+        crate_name: env!("CARGO_PKG_NAME"),
+        paper_order: Some(0),
+        default_config,
+        build,
+    }
+}
