@@ -31,3 +31,31 @@ fn all_reference_traces_replay_in_layout_and_seed_mode() {
     assert!(failures.is_empty(), "{} of {} traces differ:\n{}", failures.len(), files.len(), failures.join("\n"));
     assert_eq!(steps, 7008, "all recorded steps were replayed");
 }
+
+#[test]
+fn a_tampered_trace_reports_the_first_mismatch() {
+    use hire_envs::minigrid::trace;
+    use hire_envs::minigrid::verify::{ModeOutcome, verify_episodes};
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/minigrid/DoorKey-5x5__seed0__scripted.jsonl.gz");
+    let mut eps = trace::load(&p).unwrap();
+    assert!(verify_episodes(&p, &eps).is_ok());
+    // A reward one ulp off is caught (bit-exact comparison), at its step, in both modes.
+    let last = eps[0].steps.len() - 1;
+    let r = eps[0].steps[last].reward;
+    eps[0].steps[last].reward = f64::from_bits(r.to_bits() + 1);
+    let rep = verify_episodes(&p, &eps);
+    for m in [&rep.layout, &rep.seed] {
+        match m {
+            ModeOutcome::Mismatch(m) => assert_eq!((m.step, m.field.as_str()), (last + 1, "reward")),
+            other => panic!("expected a reward mismatch, got {other:?}"),
+        }
+    }
+    let line = rep.to_string();
+    assert!(line.starts_with("FAIL DoorKey-5x5__seed0__scripted.jsonl.gz") && line.contains("reward"), "{line}");
+    // A layout change is caught by seed mode at the reset, and by layout mode in the replay.
+    let mut eps = trace::load(&p).unwrap();
+    eps[0].reset.grid[3][1] = [6, 2, 0];
+    let rep = verify_episodes(&p, &eps);
+    assert!(matches!(&rep.seed, ModeOutcome::Mismatch(m) if m.step == 0 && m.field == "grid"), "{rep}");
+    assert!(!rep.layout.is_ok());
+}
