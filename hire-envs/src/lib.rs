@@ -31,6 +31,10 @@ pub mod minigrid;
 pub mod render;
 pub mod rng;
 
+mod bridge_stub;
+#[cfg(feature = "python")]
+pub mod gym;
+
 use hire_core::{EnvOptions, Result, VecEnv};
 
 /// Builds any registered vector env by id (MiniGrid ids in any of their spellings:

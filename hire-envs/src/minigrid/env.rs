@@ -227,6 +227,9 @@ impl MiniGridEnv {
 
     /// `reset(seed)`: a seed rebuilds the generator, `None` continues its stream (gymnasium's
     /// unseeded reset). Generates a new layout and the first observation.
+    ///
+    /// An env from [`new`](Self::new) has already been reset with seed 0, so an unseeded first
+    /// reset continues that stream (gymnasium would seed from OS entropy instead).
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
         if let Some(s) = seed {
             let logging = self.rng.take_log_state();

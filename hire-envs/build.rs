@@ -1,0 +1,36 @@
+//! Only does something with the `python` feature: makes the embedded CPython the one pyo3 was
+//! configured with (`PYO3_PYTHON`), so the default build needs no Python at all.
+
+fn main() {
+    println!("cargo:rerun-if-changed=build.rs");
+    #[cfg(feature = "python")]
+    python::configure();
+}
+
+#[cfg(feature = "python")]
+mod python {
+    use std::process::Command;
+
+    pub fn configure() {
+        println!("cargo:rerun-if-env-changed=PYO3_PYTHON");
+        // Without a RUNPATH the loader may pick another libpython3.11 (Debian's, prefix /usr),
+        // whose sys.prefix hides the venv's packages (rust-notes §4, gotcha 1).
+        pyo3_build_config::add_libpython_rpath_link_args();
+        // The venv is only detected when its bin/ is first on PATH (gotcha 2); bake the
+        // site-packages of the build interpreter in so the bridge can add it at start-up.
+        let config = pyo3_build_config::get();
+        let python = std::env::var("PYO3_PYTHON").ok().or_else(|| config.executable.clone());
+        if let Some(site) = python.as_deref().and_then(site_packages) {
+            println!("cargo:rustc-env=HIRE_PY_SITE={site}");
+        }
+    }
+
+    fn site_packages(python: &str) -> Option<String> {
+        let out = Command::new(python)
+            .args(["-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
+            .output()
+            .ok()?;
+        let site = String::from_utf8(out.stdout).ok()?.trim().to_owned();
+        (out.status.success() && !site.is_empty()).then_some(site)
+    }
+}
