@@ -7,12 +7,27 @@
 use hire_core::{EnvFamily, EnvOptions, Result, VecEnv};
 
 /// The paper's eight Procgen games.
-pub const PROCGEN_PAPER: [&str; 8] = ["caveflyer", "chaser", "dodgeball", "heist", "jumper", "maze", "miner", "plunder"];
+pub const PROCGEN_PAPER: [&str; 8] =
+    ["caveflyer", "chaser", "dodgeball", "heist", "jumper", "maze", "miner", "plunder"];
 
 /// Every Procgen game (the bridge runs all of them; the paper uses [`PROCGEN_PAPER`]).
 pub const PROCGEN_GAMES: [&str; 16] = [
-    "bigfish", "bossfight", "caveflyer", "chaser", "climber", "coinrun", "dodgeball", "fruitbot", "heist", "jumper",
-    "leaper", "maze", "miner", "ninja", "plunder", "starpilot",
+    "bigfish",
+    "bossfight",
+    "caveflyer",
+    "chaser",
+    "climber",
+    "coinrun",
+    "dodgeball",
+    "fruitbot",
+    "heist",
+    "jumper",
+    "leaper",
+    "maze",
+    "miner",
+    "ninja",
+    "plunder",
+    "starpilot",
 ];
 
 /// ALE-5 (Aitchison et al. 2023), as ale-py names the games in CamelCase.
@@ -45,17 +60,18 @@ pub fn parse(id: &str) -> Option<(Backend, String)> {
     if name.is_empty() {
         return None;
     }
-    match prefix.to_ascii_lowercase().as_str() {
-        "procgen" => {
+    let backend =
+        [Backend::Procgen, Backend::Ale, Backend::Gym].into_iter().find(|b| b.prefix().eq_ignore_ascii_case(prefix))?;
+    match backend {
+        Backend::Procgen => {
             let game = name.to_ascii_lowercase();
-            PROCGEN_GAMES.contains(&game.as_str()).then_some((Backend::Procgen, game))
+            PROCGEN_GAMES.contains(&game.as_str()).then_some((backend, game))
         }
-        "ale" => {
+        Backend::Ale => {
             let game = ALE5.iter().find(|g| g.eq_ignore_ascii_case(name)).map_or(name, |g| *g);
-            Some((Backend::Ale, game.to_owned()))
+            Some((backend, game.to_owned()))
         }
-        "gym" => Some((Backend::Gym, name.to_owned())),
-        _ => None,
+        Backend::Gym => Some((backend, name.to_owned())),
     }
 }
 

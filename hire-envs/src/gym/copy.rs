@@ -41,7 +41,13 @@ impl Layout {
 }
 
 /// Copies the `N x ...` array `src` into `dst` (all rows, or only those where `rows` is true).
-pub fn obs_into(src: &Bound<'_, PyAny>, layout: Layout, n: usize, dst: &mut ObsData, rows: Option<&[bool]>) -> PyResult<()> {
+pub fn obs_into(
+    src: &Bound<'_, PyAny>,
+    layout: Layout,
+    n: usize,
+    dst: &mut ObsData,
+    rows: Option<&[bool]>,
+) -> PyResult<()> {
     match dst {
         ObsData::U8(d) => typed_into::<u8>(src, layout, n, d, rows),
         ObsData::F32(d) => typed_into::<f32>(src, layout, n, d, rows),

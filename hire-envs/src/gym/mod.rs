@@ -254,12 +254,7 @@ impl VecEnv for PyVecEnv {
 
     fn step(&mut self, actions: &[u32]) -> Result<()> {
         if actions.len() != self.num_envs {
-            return Err(Error::Invalid(format!(
-                "`{}`: {} actions for {} envs",
-                self.id,
-                actions.len(),
-                self.num_envs
-            )));
+            return Err(Error::Invalid(format!("`{}`: {} actions for {} envs", self.id, actions.len(), self.num_envs)));
         }
         if let Some(&a) = actions.iter().find(|&&a| a as usize >= self.action_space.n) {
             return Err(Error::Invalid(format!("`{}`: action {a} out of range 0..{}", self.id, self.action_space.n)));
