@@ -8,6 +8,8 @@
 //! (`my_reward_crate` stands for your crate.)
 
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Parser, Subcommand};
 use hire_core::Error;
@@ -27,7 +29,9 @@ macro_rules! say {
 
 mod cmd_env;
 mod cmd_list;
+pub mod cmd_run;
 mod cmd_spec;
+mod cmd_study;
 
 /// hire: hybrid intrinsic rewards for reinforcement learning.
 #[derive(Debug, Parser)]
@@ -46,6 +50,12 @@ pub enum Command {
     Spec(cmd_spec::SpecArgs),
     /// Environment tools: replay reference traces, render layouts.
     Env(cmd_env::EnvArgs),
+    /// Train PPO with a spec's intrinsic reward on an env.
+    Run(cmd_run::RunArgs),
+    /// Run the paper's study: every candidate x env x seed, locally or as a Slurm job array.
+    Sweep(cmd_study::SweepArgs),
+    /// Rankings, strategy IQM with bootstrap CIs, tables and plots over a runs directory.
+    Report(cmd_study::ReportArgs),
 }
 
 /// A command failure with its exit status: 2 for bad input (nothing was run), 1 otherwise.
@@ -79,12 +89,31 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::List(a) => cmd_list::run(a),
         Command::Spec(a) => cmd_spec::run(a),
         Command::Env(a) => cmd_env::run(a),
+        Command::Run(a) => {
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            // Ctrl-C ends the current update, then the checkpoint and summary are written.
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+            cmd_run::run(a, stop)
+        }
+        Command::Sweep(a) => cmd_study::sweep(a),
+        Command::Report(a) => cmd_study::report(a),
     }
 }
 
 /// Entry point: parse `std::env::args`, run, print errors as one line on stderr.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // candle sizes its thread pool from RAYON_NUM_THREADS on first use: set it before any work.
+    let threads = match &cli.command {
+        Command::Run(a) => a.threads,
+        _ => None,
+    };
+    match threads {
+        Some(n) => hire_ppo::set_threads(n),
+        None if std::env::var_os("RAYON_NUM_THREADS").is_none() => hire_ppo::set_threads(1),
+        None => {}
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {

@@ -12,7 +12,9 @@ use std::hash::{Hash, Hasher};
 use std::path::Path;
 
 use hire_core::norm::{RewardNorm, RewardScaler};
-use hire_core::{Error, IntrinsicReward, ObsRef, Result, RewardContext, RewardEntry, RewardMatrix, Rollout, Transition};
+use hire_core::{
+    Error, IntrinsicReward, ObsRef, Result, RewardContext, RewardEntry, RewardMatrix, Rollout, Transition,
+};
 use serde::{Deserialize, Serialize};
 
 /// Where visits are counted.
@@ -102,7 +104,10 @@ impl IntrinsicReward for VisitCount {
     fn compute(&mut self, rollout: &Rollout) -> Result<RewardMatrix> {
         let want = rollout.len();
         if self.pending.len() != want {
-            return Err(Error::reward("count", format!("watched {} transitions but the rollout has {want}", self.pending.len())));
+            return Err(Error::reward(
+                "count",
+                format!("watched {} transitions but the rollout has {want}", self.pending.len()),
+            ));
         }
         let mut data = std::mem::take(&mut self.pending);
         self.scaler.scale(&mut data);
@@ -118,7 +123,8 @@ impl IntrinsicReward for VisitCount {
     fn load(&mut self, dir: &Path) -> Result<()> {
         let path = dir.join("count.json");
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
         self.tables = serde_json::from_value(v["tables"].clone()).map_err(Error::backend)?;
         self.scaler = serde_json::from_value(v["scaler"].clone()).map_err(Error::backend)?;
         Ok(())
@@ -126,7 +132,8 @@ impl IntrinsicReward for VisitCount {
 }
 
 fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    let cfg: CountConfig = serde_json::from_value(cfg.clone()).map_err(|e| Error::Config(format!("reward `count`: {e}")))?;
+    let cfg: CountConfig =
+        serde_json::from_value(cfg.clone()).map_err(|e| Error::Config(format!("reward `count`: {e}")))?;
     Ok(Box::new(VisitCount::new(ctx, cfg)))
 }
 

@@ -1,0 +1,482 @@
+//! `hire run SPEC --env ENV ...`: a spec string into a full training run.
+//!
+//! Everything is resolved and checked before the first env step: spec, env, preset, config file,
+//! `--set` overrides and flags. Bad input exits 2 with one line. The run directory
+//! `OUT/<env>/<spec>/seed<S>/` gets `config.toml` (resolved), `metrics.jsonl`, `metrics.csv`,
+//! `checkpoints/last/` and, at the end or on Ctrl-C or failure, `summary.json`.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use clap::Args;
+use hire_core::hybrid::merge_config;
+use hire_core::{Device, EnvOptions, Error, HybridReward, RewardContext, Spec, VecEnv, registry};
+use hire_ppo::{MetricsRecord, MetricsWriter, Phase, PpoConfig, RewardMode, Trainer};
+use hire_report::RunSummary;
+use serde::{Deserialize, Serialize};
+
+use crate::Failure;
+
+#[derive(Debug, Args, Clone)]
+pub struct RunArgs {
+    /// The intrinsic reward: `C(N,R,I)`, `S(0.7*N,0.3*R)`, `HIRE-C3`, `re3`, `extrinsic`.
+    pub spec: String,
+    /// Env id, e.g. `MultiRoom-N12-S10` or `MiniGrid-DoorKey-8x8-v0`.
+    #[arg(long)]
+    pub env: String,
+    /// Environment steps of training (default: the preset's; MiniGrid 10M).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long)]
+    pub num_envs: Option<usize>,
+    /// PPO preset (`minigrid`, `procgen`, `ale5`); default: the env family's.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// TOML file: PPO fields at top level, reward fields under `[rewards.<name>]`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one field: `lr=3e-4` (PPO) or `re3.k=3` (a reward's).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    #[arg(long)]
+    pub beta0: Option<f64>,
+    #[arg(long)]
+    pub kappa: Option<f64>,
+    /// Compute threads (default 1: fastest and reproducible on small machines).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[arg(long, default_value = "runs")]
+    pub out: PathBuf,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Replace an existing run directory.
+    #[arg(long)]
+    pub force: bool,
+    /// Plain progress lines only.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Unsupervised mode: train on intrinsic rewards only for N steps first...
+    #[arg(long)]
+    pub pretrain_steps: Option<u64>,
+    /// ...then on extrinsic rewards only for M steps (default: --steps or the preset's).
+    #[arg(long, requires = "pretrain_steps")]
+    pub finetune_steps: Option<u64>,
+}
+
+/// The resolved run, as written to `config.toml` (and read back by `--resume` and `hire eval`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub spec: String,
+    pub env: String,
+    pub seed: u64,
+    /// Training steps after pre-training (the whole budget when there is no pre-training).
+    pub steps: u64,
+    #[serde(default)]
+    pub pretrain_steps: u64,
+    pub ppo: PpoConfig,
+    /// Each reward's full configuration (defaults merged with overrides).
+    #[serde(default)]
+    pub rewards: BTreeMap<String, toml::Value>,
+}
+
+fn usage(e: impl std::fmt::Display) -> Failure {
+    Failure::usage(e.to_string())
+}
+
+/// Drop JSON nulls (TOML has none; a missing key means "the default" when merged back).
+fn json_to_toml(v: &serde_json::Value) -> Option<toml::Value> {
+    use serde_json::Value as J;
+    Some(match v {
+        J::Null => return None,
+        J::Bool(b) => toml::Value::Boolean(*b),
+        J::Number(n) => match n.as_i64() {
+            Some(i) => toml::Value::Integer(i),
+            None => toml::Value::Float(n.as_f64().unwrap_or(0.0)),
+        },
+        J::String(s) => toml::Value::String(s.clone()),
+        J::Array(a) => toml::Value::Array(a.iter().filter_map(json_to_toml).collect()),
+        J::Object(o) => {
+            toml::Value::Table(o.iter().filter_map(|(k, v)| json_to_toml(v).map(|t| (k.clone(), t))).collect())
+        }
+    })
+}
+
+fn toml_to_json(v: &toml::Value) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
+/// A canonical, path-safe env name: `MiniGrid-DoorKey-8x8-v0` -> `DoorKey-8x8`.
+pub fn env_dir_name(id: &str) -> String {
+    let mut s = id.trim();
+    if s.len() > 9 && s[..9].eq_ignore_ascii_case("minigrid-") {
+        s = &s[9..];
+    }
+    let s = s.strip_suffix("-v0").unwrap_or(s);
+    s.replace([':', '/', ' '], "_")
+}
+
+/// Resolve everything from the command line; no env is stepped and nothing is written.
+pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
+    let spec = Spec::parse(&a.spec)?;
+    let family = registry::find_env_family(&a.env);
+    if family.is_none() {
+        hire_envs::make(&a.env, &EnvOptions::default())?;
+    }
+    let preset = a.preset.clone().unwrap_or_else(|| family.map(|f| f.preset).unwrap_or("minigrid").to_string());
+    let mut ppo = PpoConfig::preset(&preset)?;
+    let preset_minibatches = (ppo.batch_size() / ppo.minibatch_size).max(1);
+    let mut explicit_minibatch = false;
+    let mut reward_over: BTreeMap<String, serde_json::Value> = BTreeMap::new();
+
+    if let Some(path) = &a.config {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| usage(format!("cannot read --config {}: {e}", path.display())))?;
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
+        if let Some(r) = table.remove("rewards") {
+            let toml::Value::Table(r) = r else {
+                return Err(usage(format!("{}: `rewards` must be a table of `[rewards.<name>]`", path.display())));
+            };
+            for (name, v) in r {
+                let entry = registry::reward(&name)?;
+                reward_over.insert(entry.name.to_string(), toml_to_json(&v));
+            }
+        }
+        explicit_minibatch |= table.contains_key("minibatch_size");
+        let rest = toml::to_string(&table).map_err(usage)?;
+        ppo = PpoConfig::from_toml_over(&ppo, &rest).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+    }
+    for item in &a.set {
+        let (key, value) = item.split_once('=').ok_or_else(|| usage(format!("--set `{item}`: expected KEY=VALUE")))?;
+        let key = key.trim();
+        match key.split_once('.') {
+            Some((reward, field)) if registry::find_reward(reward).is_some() => {
+                let name = registry::reward(reward)?.name.to_string();
+                let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                    .ok()
+                    .and_then(|mut t| t.remove("v"))
+                    .unwrap_or_else(|| toml::Value::String(value.to_string()));
+                let slot = reward_over.entry(name).or_insert_with(|| serde_json::json!({}));
+                let mut obj = serde_json::Map::new();
+                obj.insert(field.to_string(), toml_to_json(&parsed));
+                merge_json(slot, &serde_json::Value::Object(obj));
+            }
+            Some((prefix, _)) => {
+                return Err(usage(format!(
+                    "--set `{key}`: `{prefix}` is not a reward of this binary (`hire list rewards`) and `{key}` is not a PPO field"
+                )));
+            }
+            _ => {
+                explicit_minibatch |= key == "minibatch_size";
+                ppo.set(key, value.trim())?;
+            }
+        }
+    }
+    if let Some(n) = a.num_envs {
+        ppo.num_envs = n;
+    }
+    if let Some(b) = a.beta0 {
+        ppo.beta0 = b;
+    }
+    if let Some(k) = a.kappa {
+        ppo.kappa = k;
+    }
+    if let Some(t) = a.threads {
+        ppo.threads = t;
+    }
+    ppo.seed = a.seed;
+    let pretrain = a.pretrain_steps.unwrap_or(0);
+    let steps = a.finetune_steps.or(a.steps).unwrap_or(ppo.total_steps);
+    ppo.total_steps = steps;
+    ppo.pretrain_steps = pretrain;
+    if steps == 0 {
+        return Err(usage("--steps must be at least 1"));
+    }
+    // Fewer envs than the preset: keep its number of minibatches unless a size was given.
+    if !explicit_minibatch && ppo.minibatch_size > ppo.batch_size() {
+        ppo.minibatch_size = (ppo.batch_size() / preset_minibatches).max(1);
+    }
+    ppo.validate()?;
+
+    // Each reward's full config: defaults with overrides, checked now.
+    for (name, _) in reward_over.iter() {
+        if !spec.rewards().iter().any(|r| r == name) {
+            return Err(usage(format!("config for reward `{name}` but the spec `{spec}` does not use it")));
+        }
+    }
+    let mut rewards = BTreeMap::new();
+    for name in spec.rewards() {
+        let entry = registry::reward(name)?;
+        let mut cfg = (entry.default_config)();
+        if let Some(o) = reward_over.get(name) {
+            merge_config(&format!("reward `{name}`"), &mut cfg, o)?;
+        }
+        if let Some(t) = json_to_toml(&cfg) {
+            rewards.insert(name.to_string(), t);
+        }
+    }
+    Ok(RunConfig {
+        spec: spec.to_string(),
+        env: a.env.clone(),
+        seed: a.seed,
+        steps,
+        pretrain_steps: pretrain,
+        ppo,
+        rewards,
+    })
+}
+
+fn merge_json(base: &mut serde_json::Value, over: &serde_json::Value) {
+    if let (Some(b), Some(o)) = (base.as_object_mut(), over.as_object()) {
+        for (k, v) in o {
+            match b.get_mut(k) {
+                Some(slot) if slot.is_object() && v.is_object() => merge_json(slot, v),
+                _ => {
+                    b.insert(k.clone(), v.clone());
+                }
+            }
+        }
+    }
+}
+
+/// The env and the reward hook of a resolved run.
+pub fn build(rc: &RunConfig, num_envs: usize) -> Result<(Box<dyn VecEnv>, HybridReward), Failure> {
+    let spec = Spec::parse(&rc.spec)?;
+    let env = registry::make_env(&rc.env, &EnvOptions { num_envs, ..EnvOptions::default() })?;
+    let ctx = RewardContext {
+        obs_space: env.obs_space(),
+        action_space: env.action_space(),
+        num_envs,
+        num_steps: rc.ppo.num_steps,
+        seed: rc.seed,
+        device: Device::Cpu,
+    };
+    let overrides: BTreeMap<String, serde_json::Value> =
+        rc.rewards.iter().map(|(k, v)| (k.clone(), toml_to_json(v))).collect();
+    let hook = HybridReward::build(&spec, &ctx, &overrides)?;
+    Ok((env, hook))
+}
+
+/// Write `text` to `path` atomically (temp file in the same directory, then rename).
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
+    hire_report::write_atomic(path, text.as_bytes()).map_err(Failure::from)
+}
+
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    last_line: Instant,
+    start: Instant,
+    start_step: u64,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64, quiet: bool) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b.set_position(done);
+            b
+        });
+        Self { bar, last_line: Instant::now(), start: Instant::now(), start_step: done }
+    }
+
+    fn update(&mut self, r: &MetricsRecord, total: u64) {
+        let sps = (r.global_step - self.start_step) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        let ret = r.return_mean.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());
+        let succ = r.success_rate.map(|x| format!("{:.0}%", 100.0 * x)).unwrap_or_else(|| "-".into());
+        let msg = format!("{} sps {sps:.0}  return {ret}  success {succ}  episodes {}", r.phase.name(), r.episodes);
+        match &self.bar {
+            Some(b) => {
+                b.set_position(r.global_step);
+                b.set_message(msg);
+            }
+            None => {
+                if self.last_line.elapsed().as_secs_f64() >= 10.0 || r.global_step >= total || r.update == 0 {
+                    eprintln!("step {}/{total}  {msg}", r.global_step);
+                    self.last_line = Instant::now();
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Running means of each component over the run (for summary.json).
+#[derive(Default)]
+struct ComponentMeans {
+    sums: BTreeMap<String, (f64, u64)>,
+}
+
+impl ComponentMeans {
+    fn add(&mut self, r: &MetricsRecord) {
+        for c in &r.components {
+            let e = self.sums.entry(c.name.clone()).or_default();
+            e.0 += c.mean as f64;
+            e.1 += 1;
+        }
+    }
+    fn means(&self) -> BTreeMap<String, f64> {
+        self.sums.iter().map(|(k, (s, n))| (k.clone(), s / (*n).max(1) as f64)).collect()
+    }
+}
+
+pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
+    let (rc, dir, resuming) = match &a.resume {
+        Some(dir) => {
+            let path = dir.join("config.toml");
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                usage(format!("--resume {}: cannot read config.toml ({e}); is it a run directory?", dir.display()))
+            })?;
+            let rc: RunConfig =
+                toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
+            if !dir.join("checkpoints/last/state.json").exists() {
+                return Err(usage(format!(
+                    "--resume {}: no checkpoint in checkpoints/last; start it again with --force",
+                    dir.display()
+                )));
+            }
+            (rc, dir.clone(), true)
+        }
+        None => {
+            let rc = resolve(&a)?;
+            let spec = Spec::parse(&rc.spec)?;
+            let dir = a.out.join(env_dir_name(&rc.env)).join(spec.dir_name()).join(format!("seed{}", rc.seed));
+            if dir.exists() && !a.force {
+                return Err(usage(format!(
+                    "{} already exists; pass --resume {} to continue it or --force to start over",
+                    dir.display(),
+                    dir.display()
+                )));
+            }
+            (rc, dir, false)
+        }
+    };
+    // Build env and rewards before touching the disk: their errors are input errors too.
+    let (env, hook) = build(&rc, rc.ppo.num_envs).map_err(|f| Failure { code: 2, ..f })?;
+    if !resuming && dir.exists() {
+        std::fs::remove_dir_all(&dir).map_err(|e| Failure::from(Error::io(&dir, e)))?;
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| Failure::from(Error::io(&dir, e)))?;
+    if !resuming {
+        let text = toml::to_string(&rc).map_err(|e| usage(format!("cannot write config.toml: {e}")))?;
+        write_atomic(&dir.join("config.toml"), &text)?;
+    }
+    let ckpt = dir.join("checkpoints").join("last");
+    let mut trainer = if resuming {
+        Trainer::resume(&ckpt, env, Box::new(hook))?
+    } else {
+        Trainer::new(rc.ppo.clone(), env, Box::new(hook))?
+    };
+    trainer.set_checkpoint_dir(Some(ckpt.clone()));
+    let components = trainer.component_names();
+    let mut writer = if resuming {
+        MetricsWriter::resume(&dir, &components, trainer.update_index().checked_sub(1))?
+    } else {
+        MetricsWriter::create(&dir, &components)?
+    };
+
+    // Phases: one, or intrinsic-only pre-training then extrinsic-only fine-tuning.
+    let mut phases: Vec<(Phase, RewardMode, u64, u64)> = Vec::new();
+    if rc.pretrain_steps > 0 {
+        phases.push((Phase::Pretrain, RewardMode::Intrinsic, rc.pretrain_steps, rc.pretrain_steps));
+        phases.push((Phase::Finetune, RewardMode::Extrinsic, rc.pretrain_steps + rc.steps, rc.steps));
+    } else {
+        phases.push((Phase::Train, rc.ppo.mode, rc.steps, rc.steps));
+    }
+    let total = phases.last().map(|p| p.2).unwrap_or(0);
+    let mut progress = Progress::new(total, trainer.global_step(), a.quiet);
+    let mut means = ComponentMeans::default();
+    let start = Instant::now();
+    let start_step = trainer.global_step();
+    let mut write_err: Option<Error> = None;
+    let mut last_episodes = 0u64;
+    let mut result: Result<(), Error> = Ok(());
+    for (phase, mode, until, steps) in phases {
+        if trainer.global_step() >= until || interrupted.load(Ordering::SeqCst) {
+            continue;
+        }
+        if trainer.phase() != phase {
+            trainer.set_phase(phase, mode, steps);
+        }
+        let mut on_update = |r: &MetricsRecord| {
+            if let Err(e) = writer.write(r) {
+                write_err = Some(e);
+                return ControlFlow::Break(());
+            }
+            means.add(r);
+            last_episodes = r.episodes;
+            progress.update(r, total);
+            if interrupted.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        };
+        result = trainer.train_until(until, &mut on_update);
+        if result.is_err() || write_err.is_some() {
+            break;
+        }
+    }
+    progress.finish();
+    let (status, error) = match (&result, &write_err) {
+        (Err(e), _) => ("failed", Some(e.to_string())),
+        (_, Some(e)) => ("failed", Some(e.to_string())),
+        _ if interrupted.load(Ordering::SeqCst) => ("interrupted", None),
+        _ => ("complete", None),
+    };
+    if result.is_err() {
+        // Keep what was learnt: the last good checkpoint stays in `last`; this one is for post-mortems.
+        let _ = trainer.save_checkpoint(&dir.join("checkpoints").join("failed"));
+    }
+    let (ret, _, succ, _) = trainer.episodes().summary();
+    let wall = start.elapsed().as_secs_f64();
+    let done = trainer.global_step();
+    let summary = RunSummary {
+        spec: rc.spec.clone(),
+        env: env_dir_name(&rc.env),
+        seed: rc.seed,
+        steps: done,
+        wall_s: wall,
+        sps: (done - start_step) as f64 / wall.max(1e-9),
+        episodes: last_episodes,
+        return_mean: ret.unwrap_or(f64::NAN),
+        success_rate: succ.unwrap_or(f64::NAN),
+        components: means.means(),
+        status: Some(status.to_string()),
+        error: error.clone(),
+        num_envs: Some(rc.ppo.num_envs as u64),
+        threads: Some(rc.ppo.threads as u64),
+        pretrain_steps: (rc.pretrain_steps > 0).then_some(rc.pretrain_steps),
+        finetune_steps: (rc.pretrain_steps > 0).then_some(rc.steps),
+        extra: BTreeMap::new(),
+    };
+    summary.write(&dir.join("summary.json"))?;
+    let line = format!(
+        "{status}: {} on {} seed {}: {done} steps in {wall:.1} s ({:.0} sps), return {:.3}, success {:.2} -> {}",
+        rc.spec,
+        rc.env,
+        rc.seed,
+        summary.sps,
+        summary.return_mean,
+        summary.success_rate,
+        dir.display()
+    );
+    eprintln!("{line}");
+    match error {
+        Some(e) => Err(Failure { code: 1, message: e }),
+        None => Ok(()),
+    }
+}

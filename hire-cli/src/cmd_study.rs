@@ -1,0 +1,210 @@
+//! `hire sweep` and `hire report`: the paper's study as two commands (logic in hire-report).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use clap::Args;
+use hire_report::{LocalOptions, Normalization, ReportOptions, SlurmOptions, scores, sweep};
+
+use crate::Failure;
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// `ALL` (the paper's candidate table), family rows `HIRE-C2,HIRE-S3`, or specs `"C(N,R);M(N,E)"`.
+    #[arg(long)]
+    pub specs: String,
+    /// Comma-separated env ids.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub envs: Vec<String>,
+    /// Seeds, `0..5` (end exclusive), `0..=4` or one number.
+    #[arg(long, default_value = "0..5")]
+    pub seeds: String,
+    /// Steps per run (default: the preset's).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Parallel local runs.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Threads per run (default: cores / jobs).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[arg(long, default_value = "runs")]
+    pub out: PathBuf,
+    /// Write a Slurm job-array script and manifest instead of running locally.
+    #[arg(long)]
+    pub slurm: bool,
+    /// With --slurm: submit the script with sbatch.
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: time limit per run, e.g. 04:00:00.
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// With --slurm: memory per run, e.g. 8G.
+    #[arg(long, requires = "slurm")]
+    pub mem: Option<String>,
+    /// Further arguments passed to every `hire run` (after `--`).
+    #[arg(last = true)]
+    pub run_args: Vec<String>,
+}
+
+pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
+    let seeds = sweep::parse_seeds(&a.seeds)?;
+    for env in &a.envs {
+        // Fail before anything runs when an env id is wrong.
+        if hire_core::registry::find_env_family(env).is_none() {
+            hire_envs::make(env, &hire_core::EnvOptions::default())?;
+        }
+    }
+    let plan = hire_report::expand(&a.specs, &a.envs, seeds)?;
+    let mut extra = a.run_args.clone();
+    if let Some(s) = a.steps {
+        extra.extend(["--steps".to_string(), s.to_string()]);
+    }
+    let hire_bin = std::env::current_exe()
+        .map_err(|e| Failure { code: 1, message: format!("cannot find the hire binary: {e}") })?;
+    if a.slurm {
+        let opts = SlurmOptions {
+            out_dir: a.out.clone(),
+            hire_bin,
+            partition: a.partition,
+            time: a.time,
+            mem: a.mem,
+            cpus_per_task: a.threads.unwrap_or(1),
+            extra_args: extra,
+            ..SlurmOptions::default()
+        };
+        let job = hire_report::write_slurm(&plan, &opts)?;
+        say!(
+            "wrote {} ({} array tasks, {} already done) and {}",
+            job.script.display(),
+            job.array_len,
+            job.skipped,
+            job.manifest.display()
+        );
+        if a.submit {
+            let id = hire_report::submit(&job.script)?;
+            say!("submitted job {id}");
+        } else {
+            say!("submit with: sbatch {}", job.script.display());
+        }
+        return Ok(());
+    }
+    if a.jobs == 0 {
+        return Err(Failure::usage("--jobs must be at least 1"));
+    }
+    let opts = LocalOptions {
+        hire_bin,
+        jobs: a.jobs,
+        threads_per_run: a.threads,
+        extra_args: extra,
+        out_dir: a.out,
+        progress: true,
+    };
+    let out = hire_report::run_local(&plan, &opts)?;
+    say!(
+        "{} runs: {} done now, {} skipped (already done), {} failed; manifest {}",
+        out.total,
+        out.done,
+        out.skipped,
+        out.failed,
+        out.manifest.display()
+    );
+    for f in &out.failures {
+        say!("  failed: {f}");
+    }
+    if out.failed > 0 {
+        return Err(Failure { code: 1, message: format!("{} of {} runs failed", out.failed, out.total) });
+    }
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A runs directory (`DIR/<env>/<spec>/seed<S>/summary.json`).
+    pub dir: Option<PathBuf>,
+    /// Aggregate a score-matrix JSON file instead of a runs directory.
+    #[arg(long, conflicts_with = "dir")]
+    pub scores: Option<PathBuf>,
+    /// Report directory (runs) or result JSON file (--scores).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Bootstrap repetitions: one number for a runs report, a list for --scores.
+    #[arg(long)]
+    pub reps: Option<String>,
+    /// Profile thresholds for --scores, e.g. `0,0.25,0.5,0.75,1`.
+    #[arg(long)]
+    pub taus: Option<String>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Per-env score bounds `ENV=LO:HI` (default: min-max over the env's candidates).
+    #[arg(long = "bounds", value_name = "ENV=LO:HI")]
+    pub bounds: Vec<String>,
+}
+
+fn parse_bounds(items: &[String]) -> Result<BTreeMap<String, (f64, f64)>, Failure> {
+    let mut out = BTreeMap::new();
+    for item in items {
+        let bad = || Failure::usage(format!("--bounds `{item}`: expected ENV=LO:HI, e.g. DoorKey-8x8=0:1"));
+        let (env, range) = item.split_once('=').ok_or_else(bad)?;
+        let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
+        let (lo, hi): (f64, f64) = (lo.parse().map_err(|_| bad())?, hi.parse().map_err(|_| bad())?);
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+            return Err(Failure::usage(format!("--bounds `{item}`: HI must be larger than LO")));
+        }
+        out.insert(env.to_string(), (lo, hi));
+    }
+    Ok(out)
+}
+
+pub fn report(a: ReportArgs) -> Result<(), Failure> {
+    if let Some(path) = a.scores {
+        let reps = match &a.reps {
+            Some(r) => scores::parse_reps(r)?,
+            None => scores::DEFAULT_REPS.to_vec(),
+        };
+        let taus = match &a.taus {
+            Some(t) => scores::parse_taus(t)?,
+            None => scores::DEFAULT_TAUS.to_vec(),
+        };
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| Failure::usage(format!("cannot read --scores {}: {e}", path.display())))?;
+        let result = hire_report::score_report(&text, &reps, &taus, a.seed)?;
+        match a.out {
+            Some(out) => {
+                hire_report::write_atomic(&out, result.as_bytes())?;
+                say!("wrote {}", out.display());
+            }
+            None => say!("{result}"),
+        }
+        return Ok(());
+    }
+    let Some(dir) = a.dir else {
+        return Err(Failure::usage("give a runs directory (`hire report runs`) or --scores FILE.json"));
+    };
+    if !dir.is_dir() {
+        return Err(Failure::usage(format!("runs directory {} does not exist", dir.display())));
+    }
+    let mut opts = ReportOptions { seed: a.seed, ..ReportOptions::default() };
+    if let Some(r) = &a.reps {
+        opts.reps = r.parse().map_err(|_| Failure::usage(format!("--reps `{r}` is not a number")))?;
+    }
+    if !a.bounds.is_empty() {
+        opts.normalization = Normalization::Bounds(parse_bounds(&a.bounds)?);
+    }
+    let out = a.out.unwrap_or_else(|| dir.join("report"));
+    let summary = hire_report::write_report(&dir, &out, &opts)?;
+    say!(
+        "{} runs, {} envs, {} candidates -> {} ({} files)",
+        summary.runs,
+        summary.envs,
+        summary.candidates,
+        summary.report.display(),
+        summary.files.len()
+    );
+    for w in &summary.warnings {
+        say!("  warning: {w}");
+    }
+    Ok(())
+}
