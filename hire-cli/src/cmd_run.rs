@@ -346,6 +346,25 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
             })?;
             let rc: RunConfig =
                 toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
+            let given = Spec::parse(&a.spec)?.to_string();
+            if given != rc.spec || env_dir_name(&a.env) != env_dir_name(&rc.env) {
+                return Err(usage(format!(
+                    "--resume {}: that run is `{}` on {}, not `{given}` on {}",
+                    dir.display(),
+                    rc.spec,
+                    rc.env,
+                    a.env
+                )));
+            }
+            if let Some(steps) = a.steps.or(a.finetune_steps)
+                && steps != rc.steps
+            {
+                return Err(usage(format!(
+                    "--resume {}: the run was started with {} steps; a resumed run keeps its budget (got {steps})",
+                    dir.display(),
+                    rc.steps
+                )));
+            }
             if !dir.join("checkpoints/last/state.json").exists() {
                 return Err(usage(format!(
                     "--resume {}: no checkpoint in checkpoints/last; start it again with --force",

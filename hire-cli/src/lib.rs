@@ -1,7 +1,7 @@
 //! The `hire` command line, as a library so that a user's own binary can link extra plugins and
 //! reuse the whole CLI:
 //!
-//! ```no_run
+//! ```ignore
 //! use my_reward_crate as _; // links the plugin's registrations (the inventory linking rule)
 //! fn main() { hire_cli::main() }
 //! ```
@@ -27,7 +27,9 @@ macro_rules! say {
     }};
 }
 
+mod cmd_bench;
 mod cmd_env;
+mod cmd_eval;
 mod cmd_list;
 pub mod cmd_run;
 mod cmd_spec;
@@ -52,6 +54,10 @@ pub enum Command {
     Env(cmd_env::EnvArgs),
     /// Train PPO with a spec's intrinsic reward on an env.
     Run(cmd_run::RunArgs),
+    /// Play a run's last checkpoint: return, success, and a GIF of one episode.
+    Eval(cmd_eval::EvalArgs),
+    /// Time every candidate for a small budget and show where the time goes.
+    Bench(cmd_bench::BenchArgs),
     /// Run the paper's study: every candidate x env x seed, locally or as a Slurm job array.
     Sweep(cmd_study::SweepArgs),
     /// Rankings, strategy IQM with bootstrap CIs, tables and plots over a runs directory.
@@ -95,6 +101,13 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             // Ctrl-C ends the current update, then the checkpoint and summary are written.
             let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
             cmd_run::run(a, stop)
+        }
+        Command::Eval(a) => cmd_eval::run(a),
+        Command::Bench(a) => {
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+            cmd_bench::run(a, stop)
         }
         Command::Sweep(a) => cmd_study::sweep(a),
         Command::Report(a) => cmd_study::report(a),

@@ -122,7 +122,12 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
         Some(f) => (f.build)(id, opts),
         None => {
             let ids: Vec<String> = env_families().iter().flat_map(|f| (f.known_ids)()).collect();
-            let near = closest(id, ids.iter().map(|s| s.as_str()), 3);
+            // Compare bare names: `MiniGrid-` prefixes, `-v0` suffixes and `backend:` tags would
+            // otherwise dominate the distance.
+            let key = bare_env_name(id);
+            let mut scored: Vec<(usize, &str)> = ids.iter().map(|c| (edit_distance(&key, &bare_env_name(c)), c.as_str())).collect();
+            scored.sort();
+            let near: Vec<&str> = scored.into_iter().take(3).map(|(_, c)| c).collect();
             Err(Error::Unknown(if near.is_empty() {
                 format!("unknown env `{id}` (no env families are registered in this binary)")
             } else {
@@ -130,6 +135,24 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
             }))
         }
     }
+}
+
+/// An env id without `backend:`, `MiniGrid-` and `-vN`, lower-cased.
+pub fn bare_env_name(id: &str) -> String {
+    let mut s = id.trim().to_ascii_lowercase();
+    if let Some((_, rest)) = s.split_once(':') {
+        s = rest.to_string();
+    }
+    if let Some(rest) = s.strip_prefix("minigrid-") {
+        s = rest.to_string();
+    }
+    if let Some(pos) = s.rfind("-v")
+        && s[pos + 2..].chars().all(|c| c.is_ascii_digit())
+        && pos + 2 < s.len()
+    {
+        s.truncate(pos);
+    }
+    s
 }
 
 /// `a`, `b` or `c` rendering.
@@ -154,5 +177,8 @@ mod tests {
         assert_eq!(edit_distance("re3", "rnd"), 2);
         assert_eq!(edit_distance("", "abc"), 3);
         assert_eq!(closest("icn", ["icm", "e3b", "ngu"], 1), vec!["icm"]);
+        assert_eq!(bare_env_name("MiniGrid-DoorKey-8x8-v0"), "doorkey-8x8");
+        assert_eq!(bare_env_name("ale:Phoenix"), "phoenix");
+        assert_eq!(bare_env_name("gym:CartPole-v1"), "cartpole");
     }
 }

@@ -1,0 +1,163 @@
+//! `hire bench`: a fixed small budget per candidate, and where the time went.
+//!
+//! Rows: extrinsic only, every registered single reward, and HIRE-2/3/4 of each strategy. With
+//! `--peer` the run takes the shape of the authors' PyTorch peer benchmark (`shared/bench`):
+//! MultiRoom-N6, 32 envs x 32 steps, minibatch 256, the library's 'espeholt' encoder for the
+//! policy and every module (latent 128), no observation normalisation in the modules.
+
+use std::ops::ControlFlow;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use clap::Args;
+use hire_core::registry;
+use hire_core::spec::{Spec, paper_rewards};
+use hire_ppo::{Timing, Trainer};
+
+use crate::Failure;
+use crate::cmd_run::{RunArgs, build, resolve};
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Env id (default MiniGrid-MultiRoom-N6-v0, the peer's).
+    #[arg(long, default_value = "MultiRoom-N6")]
+    pub env: String,
+    /// Environment steps per row.
+    #[arg(long, default_value_t = 16_384)]
+    pub steps: u64,
+    #[arg(long, default_value_t = 32)]
+    pub num_envs: usize,
+    /// Policy network: `auto` (hire's default for the obs space) or `espeholt` (the peer's).
+    #[arg(long, default_value = "auto")]
+    pub network: String,
+    /// The peer benchmark's configuration (see the module docs).
+    #[arg(long)]
+    pub peer: bool,
+    /// Only these specs (`;`-separated) instead of the full table.
+    #[arg(long)]
+    pub specs: Option<String>,
+    /// Print one JSON object per row as well.
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+fn rows(a: &BenchArgs) -> Result<Vec<Spec>, Failure> {
+    if let Some(list) = &a.specs {
+        return list
+            .split(';')
+            .filter(|s| !s.trim().is_empty())
+            .map(|s| Spec::parse(s).map_err(Failure::from))
+            .collect();
+    }
+    let mut out = vec![Spec::Extrinsic];
+    out.extend(registry::rewards().iter().map(|r| Spec::Reward(r.name.to_string())));
+    let paper = paper_rewards();
+    for f in registry::fusions() {
+        for n in 2..=paper.len() {
+            out.push(Spec::parse(&format!("HIRE-{}{n}", f.code))?);
+        }
+    }
+    Ok(out)
+}
+
+pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
+    let specs = rows(&a)?;
+    let network = if a.peer { "espeholt".to_string() } else { a.network.clone() };
+    say!(
+        "hire bench: {} on {}, {} steps per row, {} envs, network {network}, threads {}",
+        if a.peer { "peer configuration" } else { "hire defaults" },
+        a.env,
+        a.steps,
+        a.num_envs,
+        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "?".into())
+    );
+    say!(
+        "{:<16} {:>8} {:>8} {:>10} {:>10} {:>10} {:>8} {:>8}",
+        "spec",
+        "sps",
+        "env_s",
+        "infer_s",
+        "rew_comp_s",
+        "rew_upd_s",
+        "ppo_s",
+        "total_s"
+    );
+    for spec in specs {
+        if stop.load(Ordering::SeqCst) {
+            break;
+        }
+        let mut set = vec![format!("network=\"{network}\"")];
+        if a.peer {
+            set.extend(["minibatch_size=256".into(), "num_steps=32".into(), "anneal_lr=false".into()]);
+            for r in spec.rewards() {
+                set.extend([
+                    format!("{r}.encoder=\"espeholt\""),
+                    format!("{r}.latent=128"),
+                    format!("{r}.obs_norm=\"none\""),
+                ]);
+            }
+        }
+        let args = RunArgs {
+            spec: spec.to_string(),
+            env: a.env.clone(),
+            steps: Some(a.steps),
+            seed: a.seed,
+            num_envs: Some(a.num_envs),
+            preset: None,
+            config: None,
+            set,
+            beta0: None,
+            kappa: None,
+            threads: None,
+            out: "bench".into(),
+            resume: None,
+            force: false,
+            quiet: true,
+            pretrain_steps: None,
+            finetune_steps: None,
+        };
+        let rc = resolve(&args)?;
+        let (env, hook) = build(&rc, rc.ppo.num_envs)?;
+        let mut trainer = Trainer::new(rc.ppo.clone(), env, Box::new(hook))?;
+        let mut t = Timing::default();
+        let mut steps = 0u64;
+        let mut first = true;
+        trainer.train_until(a.steps, &mut |r| {
+            // The first update pays one-off costs (allocation, warm caches); leave it out.
+            if !first {
+                t.env_s += r.time.env_s;
+                t.inference_s += r.time.inference_s;
+                t.reward_compute_s += r.time.reward_compute_s;
+                t.reward_update_s += r.time.reward_update_s;
+                t.ppo_s += r.time.ppo_s;
+                t.total_s += r.time.total_s;
+                steps += (rc.ppo.num_envs * rc.ppo.num_steps) as u64;
+            }
+            first = false;
+            if stop.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        })?;
+        let sps = steps as f64 / t.total_s.max(1e-9);
+        say!(
+            "{:<16} {:>8.0} {:>8.2} {:>10.2} {:>10.2} {:>10.2} {:>8.2} {:>8.2}",
+            spec.to_string(),
+            sps,
+            t.env_s,
+            t.inference_s,
+            t.reward_compute_s,
+            t.reward_update_s,
+            t.ppo_s,
+            t.total_s
+        );
+        if a.json {
+            say!(
+                "{}",
+                serde_json::json!({"spec": spec.to_string(), "env": a.env, "steps": steps, "sps": sps, "env_s": t.env_s,
+                    "inference_s": t.inference_s, "reward_compute_s": t.reward_compute_s, "reward_update_s": t.reward_update_s,
+                    "ppo_s": t.ppo_s, "total_s": t.total_s, "network": network, "peer": a.peer})
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,294 @@
+//! End-to-end tests of the `hire` binary: specs, errors, short runs, resume, eval, sweep, report.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hire(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hire"))
+        .args(args)
+        .current_dir(cwd)
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .expect("run hire")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// A short run's arguments: 8 envs x 32 steps per update, minibatch 64.
+fn short(spec: &str, env: &str, steps: u64) -> Vec<String> {
+    ["run", spec, "--env", env, "--steps", &steps.to_string(), "--num-envs", "8", "--quiet", "--threads", "1"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+fn run_ok(args: &[String], cwd: &Path) -> PathBuf {
+    let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+    let o = hire(&refs, cwd);
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "hire {args:?} failed: {err}");
+    let line = err.lines().rev().find(|l| l.contains(" -> ")).expect("final line");
+    cwd.join(line.rsplit(" -> ").next().unwrap())
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn metrics(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Metrics without wall-clock fields: what must be reproducible.
+fn deterministic(records: &[serde_json::Value]) -> Vec<serde_json::Value> {
+    records
+        .iter()
+        .map(|r| {
+            let mut r = r.clone();
+            let o = r.as_object_mut().unwrap();
+            o.remove("sps");
+            o.remove("time");
+            r
+        })
+        .collect()
+}
+
+fn check_run(dir: &Path, spec: &str, components: &[&str]) {
+    let s = summary(dir);
+    assert_eq!(s["spec"], spec);
+    assert_eq!(s["status"], "complete");
+    for k in ["steps", "wall_s", "sps", "episodes"] {
+        assert!(s[k].as_f64().is_some_and(f64::is_finite), "{k} in {s}");
+    }
+    for c in components {
+        assert!(s["components"][c].as_f64().is_some_and(f64::is_finite), "component {c} in {s}");
+    }
+    let m = metrics(dir);
+    assert!(!m.is_empty());
+    for (i, r) in m.iter().enumerate() {
+        assert_eq!(r["update"].as_u64(), Some(i as u64), "metrics lines are consecutive");
+    }
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), m.len() + 1, "csv has a header and one row per update");
+    assert!(dir.join("config.toml").exists() && dir.join("checkpoints/last/state.json").exists());
+}
+
+#[test]
+fn spec_command_and_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = hire(&["spec", "cycle(ngu, re3, icm)"], tmp.path());
+    let (out, _) = text(&o);
+    assert!(o.status.success());
+    assert!(out.contains("canonical: C(N,R,I)") && out.contains("NGU") && out.contains("cycle"), "{out}");
+    let o = hire(&["spec", "HIRE-S2", "--candidates"], tmp.path());
+    let (out, _) = text(&o);
+    assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("S(")).count(), 6, "{out}");
+    for (bad, needle) in [
+        ("C(N,R", "missing `)`"),
+        ("C(N,icn)", "did you mean `icm`"),
+        ("C(0.5*N,R)", "only allowed in Summation"),
+        ("S(N,N)", "appears twice"),
+        ("Q(N,R)", "unknown fusion strategy"),
+        ("HIRE-C9", "only"),
+    ] {
+        let o = hire(&["spec", bad], tmp.path());
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains(needle), "{bad}: {err}");
+        assert!(err.lines().last().unwrap().trim() == "^", "caret line: {err}");
+    }
+}
+
+#[test]
+fn list_shows_registrations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = hire(&["list"], tmp.path());
+    let (out, _) = text(&o);
+    for name in ["ngu", "re3", "icm", "e3b", "rnd", "pseudocounts", "summation", "cycle", "KeyCorridor", "MultiRoom"] {
+        assert!(out.contains(name), "{name} missing from:\n{out}");
+    }
+}
+
+#[test]
+fn bad_run_input_exits_2_before_training() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    std::fs::write(p.join("bad.toml"), "lr = -1.0\n").unwrap();
+    std::fs::write(p.join("unknown.toml"), "learning_rate = 1.0\n").unwrap();
+    for (args, needle) in [
+        (vec!["run", "C(N,R", "--env", "Empty-5x5"], "missing `)`"),
+        (vec!["run", "R", "--env", "Emptyy-5x5"], "MiniGrid-Empty-5x5-v0"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--set", "lrr=1"], "unknown PPO key `lrr`"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--set", "re3.kk=1"], "unknown key `kk` for reward `re3`"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--config", "bad.toml"], "`lr`"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--config", "unknown.toml"], "learning_rate"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--config", "missing.toml"], "cannot read"),
+        (vec!["run", "R", "--env", "Empty-5x5", "--num-envs", "0"], "num_envs"),
+        (vec!["run", "R", "--env", "MultiRoom-N40-S4"], "MultiRoom"),
+    ] {
+        let o = hire(&args, p);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{args:?}: {err}");
+    }
+    assert!(!p.join("runs").exists(), "nothing may be written for bad input");
+}
+
+#[test]
+fn every_single_reward_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    for r in ["ngu", "re3", "icm", "e3b", "rnd", "pseudocounts"] {
+        let dir = run_ok(&short(r, "Empty-5x5", 512), tmp.path());
+        check_run(&dir, &hire_spec(r), &[r]);
+    }
+}
+
+fn hire_spec(r: &str) -> String {
+    match r {
+        "ngu" => "N".into(),
+        "re3" => "R".into(),
+        "icm" => "I".into(),
+        "e3b" => "E".into(),
+        other => other.into(),
+    }
+}
+
+#[test]
+fn every_fusion_with_two_rewards_runs_and_refuses_to_overwrite() {
+    let tmp = tempfile::tempdir().unwrap();
+    for spec in ["S(0.7*N,0.3*R)", "P(R,E)", "C(I,R)", "M(N,E)"] {
+        let dir = run_ok(&short(spec, "DoorKey-5x5", 512), tmp.path());
+        let comps: Vec<String> = hire_core_names(spec).into_iter().collect();
+        let refs: Vec<&str> = comps.iter().map(|s| s.as_str()).collect();
+        check_run(&dir, spec, &refs);
+    }
+    let args = short("M(N,E)", "DoorKey-5x5", 512);
+    let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+    let o = hire(&refs, tmp.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("--resume"), "{}", text(&o).1);
+}
+
+fn hire_core_names(spec: &str) -> Vec<String> {
+    let map = [('N', "ngu"), ('R', "re3"), ('I', "icm"), ('E', "e3b")];
+    let inner = &spec[2..spec.len() - 1];
+    inner
+        .split(',')
+        .map(|m| {
+            let c = m.chars().last().unwrap();
+            map.iter().find(|(k, _)| *k == c).unwrap().1.to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn mission_command_finishes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = run_ok(&short("C(N,R,I)", "MultiRoom-N12-S10", 512), tmp.path());
+    check_run(&dir, "C(N,R,I)", &["ngu", "re3", "icm"]);
+    assert!(dir.ends_with("runs/MultiRoom-N12-S10/C(N,R,I)/seed0"), "{}", dir.display());
+}
+
+#[test]
+fn resumed_run_equals_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let mut base = short("S(N,R)", "Empty-5x5", 2560);
+    base.extend(["--set".into(), "checkpoint_every=1".into()]);
+    let mut a = base.clone();
+    a.extend(["--out".into(), "a".into()]);
+    let full = run_ok(&a, p);
+
+    // Interrupt a second run with SIGINT once two updates are logged, then resume it.
+    let mut b = base.clone();
+    b.extend(["--out".into(), "b".into()]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hire"))
+        .args(&b)
+        .current_dir(p)
+        .env("RAYON_NUM_THREADS", "1")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir_b = p.join("b/Empty-5x5/S(N,R)/seed0");
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 300 {
+        let lines = std::fs::read_to_string(dir_b.join("metrics.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if lines >= 2 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let status = child.wait().unwrap();
+    assert!(status.success(), "an interrupted run exits cleanly");
+    let interrupted = summary(&dir_b);
+    let resumed_needed = interrupted["status"] == "interrupted";
+    if resumed_needed {
+        assert!(metrics(&dir_b).len() < metrics(&full).len());
+    }
+    let mut r = base.clone();
+    r.extend(["--resume".into(), dir_b.to_string_lossy().into_owned()]);
+    run_ok(&r, p);
+    assert_eq!(deterministic(&metrics(&dir_b)), deterministic(&metrics(&full)));
+    assert_eq!(summary(&dir_b)["return_mean"], summary(&full)["return_mean"]);
+
+    // And the checkpoint plays.
+    let o = hire(&["eval", full.to_str().unwrap(), "--episodes", "2", "--gif", "ep.gif"], p);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("2 episodes"), "{out}");
+    let gif = std::fs::read(p.join("ep.gif")).unwrap();
+    assert!(gif.starts_with(b"GIF89a"));
+}
+
+#[test]
+fn same_seed_gives_identical_metrics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut a = short("C(N,E)", "Empty-5x5", 768);
+    a.extend(["--out".into(), "a".into()]);
+    let mut b = short("C(N,E)", "Empty-5x5", 768);
+    b.extend(["--out".into(), "b".into()]);
+    let da = run_ok(&a, tmp.path());
+    let db = run_ok(&b, tmp.path());
+    assert_eq!(deterministic(&metrics(&da)), deterministic(&metrics(&db)));
+}
+
+#[test]
+fn sweep_then_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let o = hire(
+        &[
+            "sweep",
+            "--specs",
+            "extrinsic;C(N,R);M(N,R)",
+            "--envs",
+            "Empty-5x5",
+            "--seeds",
+            "0..2",
+            "--steps",
+            "256",
+            "--out",
+            "sw",
+            "--",
+            "--num-envs",
+            "8",
+        ],
+        p,
+    );
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("6 runs"), "{out}");
+    let o = hire(&["report", "sw", "--out", "rep", "--reps", "200"], p);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    let md = std::fs::read_to_string(p.join("rep/report.md")).unwrap();
+    assert!(md.contains("C(N,R)"), "{md}");
+}
