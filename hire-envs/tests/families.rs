@@ -55,3 +55,13 @@ fn ids_in_every_spelling() {
     let c = parse("KeyCorridorS7R4").unwrap();
     assert_eq!((c.width, c.height, c.max_steps), (19, 25, 30 * 49));
 }
+
+#[test]
+fn multiroom_retries_match_the_python_counts() {
+    // Spec §8.2: seed 0 needs 775 attempts and seed 1 2 920 for MultiRoom-N12-S10.
+    let mut env = MiniGridEnv::new("MultiRoom-N12-S10").unwrap();
+    env.reset(Some(0)).unwrap();
+    assert_eq!(env.multiroom_attempts(), 775);
+    env.reset(Some(1)).unwrap();
+    assert_eq!(env.multiroom_attempts(), 2920);
+}

@@ -285,7 +285,7 @@ fn check_side(id: &str, what: &str, v: i32, min: i32) -> Result<()> {
 
 fn unknown(id: &str) -> Error {
     let ids = all_known_ids();
-    let near = hire_core::registry::closest(id, ids.iter().map(|s| s.as_str()), 3);
+    let near = crate::closest_ids(id, &ids, 3);
     Error::Unknown(format!("unknown MiniGrid env `{id}`; closest known ids: {}", hire_core::registry::quote(&near)))
 }
 

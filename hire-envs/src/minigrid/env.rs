@@ -181,6 +181,10 @@ impl MiniGridEnv {
     pub fn obs(&self) -> &[u8] {
         &self.obs
     }
+    /// MultiRoom: outer placement attempts the last generation needed (0 for other families).
+    pub fn multiroom_attempts(&self) -> u64 {
+        self.scratch.multiroom_attempts
+    }
     /// The generator (for conformance checks).
     pub fn rng_mut(&mut self) -> &mut NpRng {
         &mut self.rng
