@@ -19,18 +19,20 @@ mod python {
         // The venv is only detected when its bin/ is first on PATH (gotcha 2); bake the
         // site-packages of the build interpreter in so the bridge can add it at start-up.
         let config = pyo3_build_config::get();
-        let python = std::env::var("PYO3_PYTHON").ok().or_else(|| config.executable.clone());
-        if let Some(site) = python.as_deref().and_then(site_packages) {
+        let python = std::env::var("PYO3_PYTHON").ok().or_else(|| config.executable().map(String::from));
+        if let Some((site, base)) = python.as_deref().and_then(paths) {
             println!("cargo:rustc-env=HIRE_PY_SITE={site}");
+            println!("cargo:rustc-env=HIRE_PY_BASE_PREFIX={base}");
         }
     }
 
-    fn site_packages(python: &str) -> Option<String> {
-        let out = Command::new(python)
-            .args(["-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
-            .output()
-            .ok()?;
-        let site = String::from_utf8(out.stdout).ok()?.trim().to_owned();
-        (out.status.success() && !site.is_empty()).then_some(site)
+    /// The build interpreter's site-packages and base prefix (its standard library's home).
+    fn paths(python: &str) -> Option<(String, String)> {
+        let script = "import sys, sysconfig; print(sysconfig.get_paths()['purelib']); print(sys.base_prefix)";
+        let out = Command::new(python).args(["-c", script]).output().ok()?;
+        let text = String::from_utf8(out.stdout).ok()?;
+        let mut lines = text.lines().map(str::trim);
+        let (site, base) = (lines.next()?.to_owned(), lines.next()?.to_owned());
+        (out.status.success() && !site.is_empty()).then_some((site, base))
     }
 }

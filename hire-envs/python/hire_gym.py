@@ -53,7 +53,12 @@ class Procgen:
         self.obs_shape = tuple(self.env.ob_space["rgb"].shape)
 
     def _new(self, seed):
-        from procgen import ProcgenGym3Env
+        import contextlib
+        import io
+
+        # procgen imports the legacy gym, whose import prints a deprecation notice to stderr.
+        with contextlib.redirect_stderr(io.StringIO()):
+            from procgen import ProcgenGym3Env
 
         return ProcgenGym3Env(num=self.num_envs, env_name=self.game, rand_seed=seed, **self.options)
 

@@ -21,7 +21,7 @@ mod copy;
 
 use std::ffi::CString;
 
-use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsData, ObsDtype, ObsRef, ObsSpace, Result, VecEnv};
+use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsData, ObsRef, ObsSpace, Result, VecEnv};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -37,6 +37,15 @@ static MODULE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 
 fn helper(py: Python<'_>) -> PyResult<&Bound<'_, PyModule>> {
     let module = MODULE.get_or_try_init(py, || -> PyResult<_> {
+        // CPython finds its standard library through `python3` on PATH: another one there
+        // (e.g. Debian's /usr/bin/python3) gives a mismatched stdlib and baffling import errors.
+        let base: String = py.import("sys")?.getattr("base_prefix")?.extract()?;
+        if let Some(built) = option_env!("HIRE_PY_BASE_PREFIX").filter(|b| *b != base) {
+            return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(
+                "the embedded CPython took its standard library from {base} (the `python3` first on PATH), \
+                 but hire was built against {built}: put the venv's bin/ first on PATH (see scripts/setup-python.sh)"
+            )));
+        }
         let site = std::env::var("HIRE_PYTHON_SITE").ok().or_else(|| option_env!("HIRE_PY_SITE").map(String::from));
         if let Some(site) = site.filter(|s| std::path::Path::new(s).is_dir()) {
             let path = py.import("sys")?.getattr("path")?.cast_into::<PyList>()?;
