@@ -1,21 +1,21 @@
-"""Thin Python side of hire's env bridge (hire-envs/src/gym): env creation and batched stepping.
+"""Thin Python side of hire's env bridge (hire-envs/src/gym): env creation and reset only.
 
-The Rust side embeds this file (include_str!) and drives one of the backends below. Every backend
-has the same small interface:
+The Rust side embeds this file (include_str!), builds one of the backends below and then steps the
+package's own vector env (``backend.env``) directly: ``act`` + ``observe`` (gym3 / Procgen) or
+``step`` (ale-py, Gymnasium), reading the returned arrays through zero-copy numpy borrows. Every
+backend has:
 
-* attributes ``num_envs``, ``n_actions``, ``obs_shape`` (one env's observation as returned here),
-  ``obs_dtype`` ("uint8" or "float32"), ``layout`` ("hwc", "chw" or "vec"), ``clip_rewards``
-  (the Rust side clips training rewards to their sign and keeps raw rewards for episode scores);
-* ``actions``: a preallocated int32 array of shape (num_envs,) that Rust fills before ``step()``;
-* ``reset(seed) -> obs`` (env i seeded with seed + i where the backend allows it);
-* ``step() -> (obs, reward, terminated, truncated, ended, final_obs, success)``: ``reward`` is raw
-  (unclipped), ``ended`` marks envs that were reset within this step (their ``obs`` row is the new
-  episode's first observation), ``final_obs`` is None or an array whose ``ended`` rows are the true
-  last observations, ``success`` is None or a bool array for the ``ended`` envs.
+* ``env``: the package's vector env (replaced by ``reset`` for Procgen);
+* ``num_envs``, ``n_actions``, ``obs_shape`` (one env's observation as the package returns it),
+  ``obs_dtype`` ("uint8" or "float32"), ``layout`` ("hwc", "chw" or "vec");
+* ``training``: ALE only, episodic life and reward clipping (both applied in Rust);
+* ``actions``: a preallocated int32 array of shape (num_envs,) that Rust fills before each step;
+* ``reset(seed) -> obs`` (env i seeded with seed + i where the package allows it); ALE also
+  leaves ``lives``.
 
 Preprocessing lives where the packages put it: ALE's frame skip, max-pooling, grey 84x84 resize,
-frame stacking, no-op starts and sticky actions run in ale-py's C++ ``AtariVectorEnv``; the
-life-loss signal is derived below; reward clipping and episode statistics are done in Rust.
+frame stacking, no-op starts, fire reset and sticky actions run in ale-py's C++
+``AtariVectorEnv``; the life-loss signal, reward clipping and episode statistics are in Rust.
 """
 
 import numpy as np
@@ -39,7 +39,7 @@ class Procgen:
 
     layout = "hwc"
     obs_dtype = "uint8"
-    clip_rewards = False
+    training = False
 
     def __init__(self, game, num_envs, **options):
         self.game = game
@@ -60,7 +60,12 @@ class Procgen:
         with contextlib.redirect_stderr(io.StringIO()):
             from procgen import ProcgenGym3Env
 
-        return ProcgenGym3Env(num=self.num_envs, env_name=self.game, rand_seed=seed, **self.options)
+        env = ProcgenGym3Env(num=self.num_envs, env_name=self.game, rand_seed=seed, **self.options)
+        # gym3 copies every observation unless told to reuse its arrays (ProcgenGym3Env does not
+        # pass the flag on); Rust copies each batch out at once, so reuse is safe and saves a copy.
+        if hasattr(env, "_reuse_arrays"):
+            env._reuse_arrays = True
+        return env
 
     def reset(self, seed):
         # gym3 envs have no reset: a fresh env is the only seeded reset (Procgen seeds the whole
@@ -71,19 +76,6 @@ class Procgen:
         self._unstepped_seed = None
         _, ob, _ = self.env.observe()
         return ob["rgb"]
-
-    def step(self):
-        self.env.act(self.actions)
-        rew, ob, first = self.env.observe()
-        success = None
-        if first.any():
-            info = self.env.get_info()
-            success = np.fromiter(
-                (i.get("prev_level_complete", 0) == 1 for i in info), bool, self.num_envs
-            )
-        # Procgen resets inside act(): the terminal frame is never observable, and timeouts are
-        # not told apart from other episode ends.
-        return ob["rgb"], rew, first, self._no, first, None, success
 
 
 class Atari:
@@ -119,7 +111,7 @@ class Atari:
             img_width=84,
             grayscale=True,
             # Raw rewards and real game-over resets from C++: clipping and life loss are derived
-            # here / in Rust so episode scores stay the true game scores.
+            # in Rust so episode scores stay the true game scores.
             reward_clipping=False,
             episodic_life=False,
             life_loss_info=False,
@@ -128,34 +120,21 @@ class Atari:
         )
         self.num_envs = num_envs
         self.training = bool(training)
-        self.clip_rewards = self.training
         self.n_actions = int(self.env.single_action_space.n)
         self.obs_shape = tuple(self.env.single_observation_space.shape)
         self.actions = np.zeros(num_envs, dtype=np.int32)
-        self._lives = np.zeros(num_envs, dtype=np.int32)
+        self.lives = np.zeros(num_envs, dtype=np.int32)
 
     def reset(self, seed):
         obs, info = self.env.reset(seed=int(seed) % 2**31)
-        self._lives = info["lives"].copy()
+        self.lives = info["lives"]
         return obs
-
-    def step(self):
-        obs, rew, term, trunc, info = self.env.step(self.actions)
-        ended = term | trunc
-        lives = info["lives"]
-        if self.training:
-            # Episodic life (baselines' EpisodicLifeEnv): a lost life ends the learner's episode
-            # while the game goes on; a real game over is the only reset.
-            term = term | (~ended & (lives < self._lives))
-        self._lives = lives.copy()
-        final = info.get("final_obs") if ended.any() else None
-        return obs, rew.astype(np.float32, copy=False), term, trunc, ended, final, None
 
 
 class Gymnasium:
     """Any Gymnasium id with a Box observation and a Discrete action space, sync vectorised."""
 
-    clip_rewards = False
+    training = False
 
     def __init__(self, env_id, num_envs, **options):
         import gymnasium as gym
@@ -184,25 +163,13 @@ class Gymnasium:
         self._dtype = np.dtype(self.obs_dtype)
         self.actions = np.zeros(num_envs, dtype=np.int32)
 
-    def _cast(self, obs):
-        return np.asarray(obs, dtype=self._dtype).reshape(self.num_envs, *self.obs_shape)
+    def cast(self, obs):
+        """Observations as (num_envs, *obs_shape) of obs_dtype (Rust calls it when they are not)."""
+        return np.asarray(obs, dtype=self._dtype).reshape(-1, *self.obs_shape)
 
     def reset(self, seed):
         obs, _ = self.env.reset(seed=int(seed))
-        return self._cast(obs)
-
-    def step(self):
-        obs, rew, term, trunc, info = self.env.step(self.actions)
-        obs = self._cast(obs)
-        ended = term | trunc
-        final = None
-        if ended.any():
-            final = obs.copy()
-            for i in np.flatnonzero(ended):
-                final[i] = np.asarray(info["final_obs"][i], dtype=self._dtype).reshape(
-                    self.obs_shape
-                )
-        return obs, rew.astype(np.float32, copy=False), term, trunc, ended, final, None
+        return self.cast(obs)
 
 
 def make(kind, name, num_envs, options):
@@ -210,17 +177,3 @@ def make(kind, name, num_envs, options):
     backends = {"procgen": Procgen, "ale": Atari, "gym": Gymnasium}
     return backends[kind](name, num_envs, **options)
 
-
-def add_site_dir(path):
-    """Puts a venv's site-packages first on sys.path (the embedded interpreter may not find it)."""
-    import os
-    import site
-    import sys
-
-    if not path or not os.path.isdir(path) or path in sys.path:
-        return False
-    before = list(sys.path)
-    site.addsitedir(path)
-    added = [p for p in sys.path if p not in before]
-    sys.path[:] = added + before
-    return True

@@ -77,6 +77,16 @@ fn procgen_steps_with_64x64x3_frames_and_episode_stats() {
 }
 
 #[test]
+fn procgen_success_is_the_level_completed() {
+    // Maze pays 10 at the goal and nothing else: success is exactly a positive return.
+    let mut env = make("procgen:maze", 8, serde_json::Value::Null);
+    env.reset(0).unwrap();
+    let stats = run_and_check_stats(env.as_mut(), 300);
+    assert!(stats.iter().any(|s| s.success), "no maze solved by chance in 300 steps: {stats:?}");
+    assert!(stats.iter().all(|s| s.success == (s.ret > 0.0)), "{stats:?}");
+}
+
+#[test]
 fn the_paper_procgen_games_build() {
     for game in ["caveflyer", "chaser", "dodgeball", "heist", "jumper", "maze", "miner", "plunder"] {
         let mut env = make(&format!("procgen:{game}"), 2, json!({"distribution_mode": "easy", "num_levels": 200}));

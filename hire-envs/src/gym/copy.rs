@@ -2,7 +2,8 @@
 //! then one memcpy where the layouts agree (or one transposing pass for channel-first stacks).
 
 use hire_core::ObsData;
-use numpy::{Element, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use hire_core::space::ObsDtype;
+use numpy::{Element, PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -48,66 +49,111 @@ pub fn obs_into(
     dst: &mut ObsData,
     rows: Option<&[bool]>,
 ) -> PyResult<()> {
+    let len = layout.len();
+    let wanted = |i: usize| rows.is_none_or(|r| r.get(i).copied().unwrap_or(false));
+    let mut want = vec![n];
+    want.extend(layout.python_shape());
     match dst {
-        ObsData::U8(d) => typed_into::<u8>(src, layout, n, d, rows),
-        ObsData::F32(d) => typed_into::<f32>(src, layout, n, d, rows),
+        ObsData::U8(d) => with_slice::<u8>(src, &want, |s| copy_rows(s, d, layout, len, n, wanted)),
+        ObsData::F32(d) => with_slice::<f32>(src, &want, |s| copy_rows(s, d, layout, len, n, wanted)),
     }
 }
 
-fn typed_into<T: Element + Copy>(
-    src: &Bound<'_, PyAny>,
-    layout: Layout,
-    n: usize,
-    dst: &mut [T],
-    rows: Option<&[bool]>,
-) -> PyResult<()> {
-    let array = src.cast::<PyArrayDyn<T>>()?;
-    let mut want = vec![n];
+/// Copies one env's observation (no batch axis) into row `i` of `dst`.
+pub fn row_into(src: &Bound<'_, PyAny>, layout: Layout, dst: &mut ObsData, i: usize) -> PyResult<()> {
+    let len = layout.len();
+    let mut want = vec![1];
     want.extend(layout.python_shape());
-    if array.shape() != want.as_slice() {
+    let src = src.call_method1("reshape", (want.clone(),))?;
+    let rows = |r: usize| r == 0;
+    match dst {
+        ObsData::U8(d) => {
+            with_slice::<u8>(&src, &want, |s| copy_rows(s, &mut d[i * len..(i + 1) * len], layout, len, 1, rows))
+        }
+        ObsData::F32(d) => {
+            with_slice::<f32>(&src, &want, |s| copy_rows(s, &mut d[i * len..(i + 1) * len], layout, len, 1, rows))
+        }
+    }
+}
+
+/// Whether `src` is already a `N x ...` array of `dtype` (else Gymnasium obs go through `cast`).
+pub fn is_batch_of(src: &Bound<'_, PyAny>, dtype: ObsDtype, n: usize) -> PyResult<bool> {
+    let ok = match dtype {
+        ObsDtype::U8 => src.cast::<PyArrayDyn<u8>>().is_ok_and(|a| a.ndim() == 4 && a.shape()[0] == n),
+        ObsDtype::F32 => src.cast::<PyArrayDyn<f32>>().is_ok_and(|a| a.ndim() == 2 && a.shape()[0] == n),
+    };
+    Ok(ok)
+}
+
+/// Borrows `src` as a `T` array of shape `want` and hands its elements, in C order, to `f`.
+fn with_slice<T: Element + Copy>(src: &Bound<'_, PyAny>, want: &[usize], f: impl FnOnce(&[T])) -> PyResult<()> {
+    let array = src.cast::<PyArrayDyn<T>>()?;
+    if array.shape() != want {
         return Err(PyValueError::new_err(format!("observations of shape {:?}, expected {want:?}", array.shape())));
     }
     let array = array.try_readonly()?;
-    // Python arrays here are C-contiguous; a strided one is gathered once in logical order.
-    let gathered: Vec<T>;
-    let src = match array.as_slice() {
-        Ok(s) => s,
-        Err(_) => {
-            gathered = array.as_array().iter().copied().collect();
-            &gathered
-        }
-    };
-    let len = layout.len();
-    let wanted = |i: usize| rows.is_none_or(|r| r.get(i).copied().unwrap_or(false));
-    match (layout, rows) {
-        (Layout::Hwc { .. } | Layout::Vec { .. }, None) => dst.copy_from_slice(src),
-        (Layout::Hwc { .. } | Layout::Vec { .. }, Some(_)) => {
-            for i in (0..n).filter(|&i| wanted(i)) {
-                dst[i * len..(i + 1) * len].copy_from_slice(&src[i * len..(i + 1) * len]);
+    match array.as_slice() {
+        Ok(s) => f(s),
+        // Arrays from these packages are C-contiguous; a strided one is gathered once.
+        Err(_) => f(&array.as_array().iter().copied().collect::<Vec<_>>()),
+    }
+    Ok(())
+}
+
+fn copy_rows<T: Copy>(src: &[T], dst: &mut [T], layout: Layout, len: usize, n: usize, wanted: impl Fn(usize) -> bool) {
+    match layout {
+        Layout::Hwc { .. } | Layout::Vec { .. } => {
+            if (0..n).all(&wanted) {
+                dst.copy_from_slice(src);
+            } else {
+                for i in (0..n).filter(|&i| wanted(i)) {
+                    dst[i * len..(i + 1) * len].copy_from_slice(&src[i * len..(i + 1) * len]);
+                }
             }
         }
-        (Layout::Chw { h, w, c }, _) => {
+        Layout::Chw { h, w, c } => {
             for i in (0..n).filter(|&i| wanted(i)) {
                 chw_to_hwc(&src[i * len..(i + 1) * len], &mut dst[i * len..(i + 1) * len], h * w, c);
             }
         }
     }
-    Ok(())
 }
 
-/// One observation from `C x (H*W)` planes to `(H*W) x C` pixels.
+/// Reads a length-`dst.len()` reward array of float32, float64 or an integer type.
+pub fn f32s_into(src: &Bound<'_, PyAny>, dst: &mut [f32]) -> PyResult<()> {
+    fn read<T: Element + Copy>(src: &Bound<'_, PyAny>, dst: &mut [f32], conv: fn(T) -> f32) -> Option<PyResult<()>> {
+        let array = src.cast::<PyArray1<T>>().ok()?;
+        Some((|| {
+            let array = array.try_readonly()?;
+            let s = array.as_slice()?;
+            if s.len() != dst.len() {
+                return Err(PyValueError::new_err(format!("{} rewards for {} envs", s.len(), dst.len())));
+            }
+            dst.iter_mut().zip(s).for_each(|(d, &v)| *d = conv(v));
+            Ok(())
+        })())
+    }
+    read::<f32>(src, dst, |v| v)
+        .or_else(|| read::<f64>(src, dst, |v| v as f32))
+        .or_else(|| read::<i32>(src, dst, |v| v as f32))
+        .or_else(|| read::<i64>(src, dst, |v| v as f32))
+        .unwrap_or_else(|| Err(PyValueError::new_err("rewards are not a 1-d float or int array")))
+}
+
+/// One observation from `C x (H*W)` planes to `(H*W) x C` pixels (sequential writes, `C` read
+/// streams: the cache-friendly order for ALE's 4-frame stacks).
 fn chw_to_hwc<T: Copy>(src: &[T], dst: &mut [T], hw: usize, c: usize) {
-    for (ch, plane) in src.chunks_exact(hw).enumerate().take(c) {
-        for (p, &v) in plane.iter().enumerate() {
-            dst[p * c + ch] = v;
+    for (p, px) in dst.chunks_exact_mut(c).take(hw).enumerate() {
+        for (ch, v) in px.iter_mut().enumerate() {
+            *v = src[ch * hw + p];
         }
     }
 }
 
-/// Copies a bool array of the right length.
-pub fn bools_into(src: &[bool], dst: &mut [bool]) -> PyResult<()> {
+/// Copies a flag / lives array of the right length.
+pub fn same_len_into<T: Copy>(src: &[T], dst: &mut [T]) -> PyResult<()> {
     if src.len() != dst.len() {
-        return Err(PyValueError::new_err(format!("{} flags for {} envs", src.len(), dst.len())));
+        return Err(PyValueError::new_err(format!("{} values for {} envs", src.len(), dst.len())));
     }
     dst.copy_from_slice(src);
     Ok(())

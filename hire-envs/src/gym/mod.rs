@@ -2,11 +2,19 @@
 //! embedded CPython (pyo3) and zero-copy numpy borrows.
 //!
 //! The Python side is the small helper `hire-envs/python/hire_gym.py`, compiled into the binary:
-//! it creates the env and steps it (ALE's preprocessing runs inside ale-py's C++
-//! `AtariVectorEnv`, the life-loss signal in the helper). Rust fills the helper's preallocated
-//! action array, borrows the returned arrays, copies observations once into its own
-//! channels-last buffers (ALE's `N x 4 x 84 x 84` stack becomes `N x 84 x 84 x 4`), clips
-//! training rewards (ALE) and keeps episode statistics on raw rewards.
+//! it creates and resets the env. Each step, Rust fills the helper's preallocated action array,
+//! calls the package's own vector env (`act` + `observe` for gym3 / Procgen, `step` for ale-py
+//! and Gymnasium), borrows the returned arrays and copies observations once into its own
+//! channels-last buffers (ALE's `N x 4 x 84 x 84` stack becomes `N x 84 x 84 x 4`). ALE's
+//! preprocessing (frame skip 4 with max-pooling, grey 84x84, 4 stacked frames, up to 30 no-op
+//! starts, fire reset, sticky actions 0.25) runs inside ale-py's C++ `AtariVectorEnv`; in
+//! training mode Rust adds episodic life (a lost life sets `terminated` while the game goes on)
+//! and clips rewards to their sign, while [`EpisodeStats`] keep whole-game raw scores.
+//!
+//! Auto-reset: Gymnasium runs with `AutoresetMode::SAME_STEP` and ale-py with `"SameStep"`, so
+//! `obs` is the new episode's first observation and `final_obs` the true last one (from the
+//! info's `final_obs`). Procgen resets inside `act` and never shows its terminal frame, so
+//! there `final_obs` equals `obs` (those transitions are `terminated`, so no bootstrap is lost).
 //!
 //! Set-up: `bash scripts/setup-python.sh` makes `.venv-hire`; build with `PYO3_PYTHON` pointing
 //! at its python. `build.rs` adds the libpython RUNPATH and bakes the venv's site-packages in,
@@ -23,9 +31,11 @@ use std::ffi::CString;
 
 use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsData, ObsRef, ObsSpace, Result, VecEnv};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyList, PyTuple};
+use pyo3::types::{PyDict, PyList, PyTuple};
 
 use crate::bridge_stub::{Backend, parse};
 use copy::Layout;
@@ -77,20 +87,30 @@ fn env_error(id: &str, err: PyErr) -> Error {
 /// A batch of Python envs stepped together; see the [module docs](self).
 pub struct PyVecEnv {
     id: String,
-    env: Py<PyAny>,
+    backend: Backend,
+    /// The helper object (`hire_gym.Procgen` / `Atari` / `Gymnasium`).
+    helper: Py<PyAny>,
+    /// The package's vector env, `helper.env` (Procgen's is replaced on reset).
+    raw: Py<PyAny>,
     actions: Py<PyArray1<i32>>,
     num_envs: usize,
     obs_space: ObsSpace,
     action_space: ActionSpace,
     layout: Layout,
-    clip_rewards: bool,
+    /// ALE training mode: episodic life and clipped rewards.
+    training: bool,
     obs: ObsData,
     final_obs: ObsData,
     /// Whether `final_obs` differs from `obs` (some episode ended and its last frame is known).
     final_differs: bool,
     rewards: Vec<f32>,
+    raw_rewards: Vec<f32>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
+    /// Envs reset within the last step (their episode is in `finished`).
+    ended: Vec<bool>,
+    success: Vec<bool>,
+    lives: Vec<i32>,
     finished: Vec<EpisodeStats>,
     ep_return: Vec<f64>,
     ep_length: Vec<u64>,
@@ -143,8 +163,10 @@ impl PyVecEnv {
         let len = n * obs_space.len();
         Ok(Self {
             id: id.to_owned(),
-            clip_rewards: env.getattr("clip_rewards")?.extract()?,
-            env: env.unbind(),
+            backend,
+            training: env.getattr("training")?.extract()?,
+            raw: env.getattr("env")?.unbind(),
+            helper: env.unbind(),
             actions,
             num_envs: n,
             action_space: ActionSpace { n: n_actions },
@@ -154,8 +176,12 @@ impl PyVecEnv {
             final_differs: false,
             obs_space,
             rewards: vec![0.0; n],
+            raw_rewards: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
+            ended: vec![false; n],
+            success: vec![false; n],
+            lives: vec![0; n],
             finished: Vec::new(),
             ep_return: vec![0.0; n],
             ep_length: vec![0; n],
@@ -167,61 +193,158 @@ impl PyVecEnv {
         &self.id
     }
 
-    fn reset_py(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
-        let obs = self.env.bind(py).call_method1(pyo3::intern!(py, "reset"), (seed,))?;
-        copy::obs_into(&obs, self.layout, self.num_envs, &mut self.obs, None)
+    /// The Python helper object (`hire_gym.Procgen` / `Atari` / `Gymnasium`); its `env`
+    /// attribute is the package's own vector env.
+    pub fn python_object(&self) -> &Py<PyAny> {
+        &self.helper
     }
 
+    /// Steps whatever `helper.env` is now, e.g. after wrapping it from Python (the bench times
+    /// the package's own calls that way); a `reset` reads it again too.
+    pub fn reload_python_env(&mut self) -> Result<()> {
+        let env = Python::attach(|py| self.helper.bind(py).getattr(intern!(py, "env")).map(Bound::unbind));
+        self.raw = env.map_err(|e| env_error(&self.id, e))?;
+        Ok(())
+    }
+
+    fn reset_py(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+        let helper = self.helper.bind(py);
+        let obs = helper.call_method1(intern!(py, "reset"), (seed,))?;
+        copy::obs_into(&obs, self.layout, self.num_envs, &mut self.obs, None)?;
+        self.raw = helper.getattr(intern!(py, "env"))?.unbind();
+        if self.backend == Backend::Ale {
+            let lives: PyReadonlyArray1<i32> = helper.getattr(intern!(py, "lives"))?.extract()?;
+            copy::same_len_into(lives.as_slice()?, &mut self.lives)?;
+        }
+        Ok(())
+    }
+
+    /// One step of the package's env; fills obs, raw rewards, flags, `ended`, `success` and,
+    /// where known, the final observations of the ended envs.
     fn step_py(&mut self, py: Python<'_>, actions: &[u32]) -> PyResult<()> {
+        let array = self.actions.bind(py);
         {
-            let array = self.actions.bind(py);
             let mut dst = array.try_readwrite()?;
             for (d, &a) in dst.as_slice_mut()?.iter_mut().zip(actions) {
                 // In range: checked against the action space (< n < i32::MAX) by `step`.
                 *d = a as i32;
             }
         }
-        let out = self.env.bind(py).call_method0(pyo3::intern!(py, "step"))?;
-        let out = out.cast_into::<PyTuple>()?;
-        copy::obs_into(&out.get_item(0)?, self.layout, self.num_envs, &mut self.obs, None)?;
-        let raw: PyReadonlyArray1<f32> = out.get_item(1)?.extract()?;
-        let term: PyReadonlyArray1<bool> = out.get_item(2)?.extract()?;
-        let trunc: PyReadonlyArray1<bool> = out.get_item(3)?.extract()?;
-        let ended: PyReadonlyArray1<bool> = out.get_item(4)?.extract()?;
-        let (raw, ended) = (raw.as_slice()?, ended.as_slice()?);
-        copy::bools_into(term.as_slice()?, &mut self.terminated)?;
-        copy::bools_into(trunc.as_slice()?, &mut self.truncated)?;
-        if raw.len() != self.num_envs || ended.len() != self.num_envs {
-            return Err(pyo3::exceptions::PyValueError::new_err("step() returned arrays of the wrong length"));
+        let raw = self.raw.bind(py);
+        self.final_differs = false;
+        self.success.fill(false);
+        match self.backend {
+            Backend::Procgen => {
+                raw.call_method1(intern!(py, "act"), (array,))?;
+                let out = raw.call_method0(intern!(py, "observe"))?.cast_into::<PyTuple>()?;
+                let ob = out.get_item(1)?.get_item(intern!(py, "rgb"))?;
+                copy::obs_into(&ob, self.layout, self.num_envs, &mut self.obs, None)?;
+                copy::f32s_into(&out.get_item(0)?, &mut self.raw_rewards)?;
+                let first: PyReadonlyArray1<bool> = out.get_item(2)?.extract()?;
+                copy::same_len_into(first.as_slice()?, &mut self.ended)?;
+                self.terminated.copy_from_slice(&self.ended);
+                self.truncated.fill(false);
+                if self.ended.contains(&true) {
+                    self.procgen_success(py)?;
+                }
+            }
+            Backend::Ale | Backend::Gym => {
+                let out = raw.call_method1(intern!(py, "step"), (array,))?.cast_into::<PyTuple>()?;
+                let mut obs = out.get_item(0)?;
+                if self.backend == Backend::Gym && !copy::is_batch_of(&obs, self.obs_space.dtype, self.num_envs)? {
+                    obs = self.helper.bind(py).call_method1(intern!(py, "cast"), (obs,))?;
+                }
+                copy::obs_into(&obs, self.layout, self.num_envs, &mut self.obs, None)?;
+                copy::f32s_into(&out.get_item(1)?, &mut self.raw_rewards)?;
+                let term: PyReadonlyArray1<bool> = out.get_item(2)?.extract()?;
+                let trunc: PyReadonlyArray1<bool> = out.get_item(3)?.extract()?;
+                copy::same_len_into(term.as_slice()?, &mut self.terminated)?;
+                copy::same_len_into(trunc.as_slice()?, &mut self.truncated)?;
+                for i in 0..self.num_envs {
+                    self.ended[i] = self.terminated[i] || self.truncated[i];
+                }
+                let info = out.get_item(4)?.cast_into::<PyDict>()?;
+                if self.backend == Backend::Ale {
+                    let lives = info.get_item(intern!(py, "lives"))?;
+                    let lives: PyReadonlyArray1<i32> =
+                        lives.ok_or_else(|| PyValueError::new_err("no `lives` in the info"))?.extract()?;
+                    let lives = lives.as_slice()?;
+                    if self.training && lives.len() == self.num_envs {
+                        for i in 0..self.num_envs {
+                            // Episodic life (baselines' EpisodicLifeEnv): a lost life ends the
+                            // learner's episode; only a real game over resets.
+                            self.terminated[i] |= !self.ended[i] && lives[i] < self.lives[i];
+                        }
+                    }
+                    copy::same_len_into(lives, &mut self.lives)?;
+                }
+                if self.ended.contains(&true) {
+                    self.final_from_info(py, &info)?;
+                }
+            }
         }
-        let final_obs = out.get_item(5)?;
-        self.final_differs = !final_obs.is_none() && ended.iter().any(|&e| e);
-        if self.final_differs {
-            self.final_obs.write_at(0, self.obs.as_ref());
-            copy::obs_into(&final_obs, self.layout, self.num_envs, &mut self.final_obs, Some(ended))?;
+        Ok(())
+    }
+
+    /// Procgen's `prev_level_complete` of the ended envs: gym3's info buffer (filled by
+    /// `observe`, read in place), or `get_info()`'s per-env dicts where that is not there.
+    fn procgen_success(&mut self, py: Python<'_>) -> PyResult<()> {
+        let raw = self.raw.bind(py);
+        let key = intern!(py, "prev_level_complete");
+        let buffer = raw.getattr(intern!(py, "_info")).ok().and_then(|d| d.get_item(key).ok());
+        if let Some(done) = buffer.as_ref().and_then(|b| b.cast::<PyArray1<u8>>().ok()) {
+            let done = done.try_readonly()?;
+            for (s, (&d, &e)) in self.success.iter_mut().zip(done.as_slice()?.iter().zip(&self.ended)) {
+                *s = e && d == 1;
+            }
+            return Ok(());
         }
-        let success = out.get_item(6)?;
-        let success: Option<PyReadonlyArray1<bool>> = if success.is_none() { None } else { Some(success.extract()?) };
-        let success = success.as_ref().map(|s| s.as_slice()).transpose()?;
+        let info = raw.call_method0(intern!(py, "get_info"))?;
+        for i in (0..self.num_envs).filter(|&i| self.ended[i]) {
+            let done = info.get_item(i)?.cast_into::<PyDict>()?.get_item(key)?;
+            self.success[i] = done.map(|d| d.extract::<i64>()).transpose()? == Some(1);
+        }
+        Ok(())
+    }
+
+    /// Copies the info's `final_obs` rows of the ended envs over a copy of `obs`: ale-py gives
+    /// one batched array, Gymnasium an object array of per-env observations.
+    fn final_from_info(&mut self, py: Python<'_>, info: &Bound<'_, PyDict>) -> PyResult<()> {
+        let Some(fin) = info.get_item(intern!(py, "final_obs"))? else { return Ok(()) };
+        self.final_obs.write_at(0, self.obs.as_ref());
+        if self.backend == Backend::Ale {
+            copy::obs_into(&fin, self.layout, self.num_envs, &mut self.final_obs, Some(&self.ended))?;
+        } else {
+            let helper = self.helper.bind(py);
+            for i in (0..self.num_envs).filter(|&i| self.ended[i]) {
+                let row = helper.call_method1(intern!(py, "cast"), (fin.get_item(i)?,))?;
+                copy::row_into(&row, self.layout, &mut self.final_obs, i)?;
+            }
+        }
+        self.final_differs = true;
+        Ok(())
+    }
+
+    /// Rewards, clipping and episode statistics from what `step_py` read.
+    fn account(&mut self) {
         self.finished.clear();
         for i in 0..self.num_envs {
-            let r = raw[i];
+            let r = self.raw_rewards[i];
             self.ep_return[i] += f64::from(r);
             self.ep_length[i] += 1;
             // Atari training rewards are clipped to their sign; episode scores stay raw.
-            self.rewards[i] = if self.clip_rewards { clip(r) } else { r };
-            if ended[i] {
+            self.rewards[i] = if self.training { clip(r) } else { r };
+            if self.ended[i] {
                 self.finished.push(EpisodeStats {
                     env: i,
                     ret: self.ep_return[i],
                     length: self.ep_length[i],
-                    success: success.is_some_and(|s| s.get(i).copied().unwrap_or(false)),
+                    success: self.success[i],
                 });
                 self.ep_return[i] = 0.0;
                 self.ep_length[i] = 0;
             }
         }
-        Ok(())
     }
 }
 
@@ -269,7 +392,9 @@ impl VecEnv for PyVecEnv {
             return Err(Error::Invalid(format!("`{}`: action {a} out of range 0..{}", self.id, self.action_space.n)));
         }
         let r = Python::attach(|py| self.step_py(py, actions));
-        r.map_err(|e| env_error(&self.id, e))
+        r.map_err(|e| env_error(&self.id, e))?;
+        self.account();
+        Ok(())
     }
 
     fn obs(&self) -> ObsRef<'_> {
