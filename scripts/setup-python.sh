@@ -51,10 +51,11 @@ else
 fi
 
 "$venv/bin/python" - >&2 <<'EOF'
-import warnings
+import contextlib, io, warnings
 warnings.filterwarnings("ignore")
 import numpy as np, gymnasium
-from procgen import ProcgenGym3Env
+with contextlib.redirect_stderr(io.StringIO()):  # legacy gym's import notice
+    from procgen import ProcgenGym3Env
 from ale_py.vector_env import AtariVectorEnv
 e = ProcgenGym3Env(num=2, env_name="maze")
 e.act(np.zeros(2, np.int32))
