@@ -167,19 +167,50 @@ impl Conv2d {
 
     /// im2col + matmul on NHWC input `(B, H, W, C)` -> `(B, Ho, Wo, O)`.
     ///
-    /// The patches are gathered with `narrow` + `cat` (one per kernel offset), so the backward
-    /// pass is a matmul plus zero-padded adds, instead of candle's conv_transpose2d and
-    /// batch-as-channel conv2d, which dominate a naive CPU update.
+    /// On CPU the patches come from one fused custom op ([`crate::im2col`]) whose backward is
+    /// a scatter-add, with the bias folded into the matmul; elsewhere from `narrow` + `cat`
+    /// ([`forward_nhwc_narrow`](Self::forward_nhwc_narrow)). Either way the backward pass is
+    /// matmul-based instead of candle's conv_transpose2d and batch-as-channel conv2d.
     pub fn forward_nhwc(&self, x: &Tensor) -> CResult<Tensor> {
+        if !x.device().is_cpu() || x.dtype() != candle_core::DType::F32 {
+            return self.forward_nhwc_narrow(x);
+        }
         let (b, h, w, c) = x.dims4()?;
+        let g = self.geometry(h, w, c)?;
+        let cols = x.contiguous()?.apply_op1(crate::im2col::Im2col(g))?;
+        // (out, in, kh, kw) -> (kh, kw, in, out) -> (kh*kw*in, out), plus the bias row.
+        let k = self.k;
+        let wmat = self.weight.permute((2, 3, 1, 0))?.reshape((k * k * c, self.out))?;
+        let wmat = Tensor::cat(&[&wmat, &self.bias.reshape((1, self.out))?], 0)?;
+        cols.matmul(&wmat)?.reshape((b, g.ho, g.wo, self.out))
+    }
+
+    fn geometry(&self, h: usize, w: usize, c: usize) -> CResult<crate::im2col::Geometry> {
         if c != self.inp {
             candle_core::bail!("conv expects {} input channels, got {c}", self.inp);
         }
-        let (k, s, p) = (self.k, self.stride, self.padding);
-        let (ho, wo) = (self.out_size(h), self.out_size(w));
+        let (k, p) = (self.k, self.padding);
         if h + 2 * p < k || w + 2 * p < k {
             candle_core::bail!("conv kernel {k} larger than padded input {}x{}", h + 2 * p, w + 2 * p);
         }
+        Ok(crate::im2col::Geometry {
+            h,
+            w,
+            c,
+            k,
+            stride: self.stride,
+            pad: p,
+            ho: self.out_size(h),
+            wo: self.out_size(w),
+        })
+    }
+
+    /// im2col with `narrow` + `cat` patches (device-agnostic; one `narrow` per kernel offset).
+    pub fn forward_nhwc_narrow(&self, x: &Tensor) -> CResult<Tensor> {
+        let (b, h, w, c) = x.dims4()?;
+        let g = self.geometry(h, w, c)?;
+        let (k, s, p) = (self.k, self.stride, self.padding);
+        let (ho, wo) = (g.ho, g.wo);
         // Zero padding, plus s - 1 extra rows/cols at the end so every strided window below can
         // take a full `s * ho` slice (the extra ones are never selected).
         let extra = s - 1;
@@ -192,11 +223,11 @@ impl Conv2d {
         for dy in 0..k {
             let rows = strided(&x, 1, dy, ho, s)?;
             for dx in 0..k {
-                patches.push(strided(&rows, 2, dx, wo, s)?);
+                // Contiguous copies first: cat of strided views is several times slower.
+                patches.push(strided(&rows, 2, dx, wo, s)?.contiguous()?);
             }
         }
         let cols = Tensor::cat(&patches, 3)?.reshape((b * ho * wo, k * k * c))?;
-        // (out, in, kh, kw) -> (kh, kw, in, out) -> (kh*kw*in, out), matching the patch order.
         let wmat = self.weight.permute((2, 3, 1, 0))?.reshape((k * k * c, self.out))?;
         cols.matmul(&wmat)?.broadcast_add(&self.bias)?.reshape((b, ho, wo, self.out))
     }
@@ -242,22 +273,27 @@ mod tests {
             )
             .unwrap();
 
-            let y1 = conv.forward_nhwc(x.as_tensor()).unwrap();
-            let y2 = conv
+            let oracle = conv
                 .forward_nchw(&x.as_tensor().permute((0, 3, 1, 2)).unwrap())
                 .unwrap()
                 .permute((0, 2, 3, 1))
                 .unwrap();
-            assert_eq!(y1.dims(), y2.dims());
-            assert!(max_abs_diff(&y1, &y2) < 1e-5, "values differ for {h} {c} {o} {k} {s} {p}");
-
-            let g1 = (&y1 * &coef).unwrap().sum_all().unwrap().backward().unwrap();
-            let g2 = (&y2 * &coef).unwrap().sum_all().unwrap().backward().unwrap();
-            for t in [&conv.weight, &conv.bias, x.as_tensor()] {
-                let (a, b) = (g1.get(t).unwrap(), g2.get(t).unwrap());
-                let scale =
-                    b.abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap().max(1.0);
-                assert!(max_abs_diff(a, b) < 1e-4 * scale, "grads differ for {h} {c} {o} {k} {s} {p}");
+            let g_oracle = (&oracle * &coef).unwrap().sum_all().unwrap().backward().unwrap();
+            // The fused CPU op and the device-agnostic narrow/cat version.
+            let fused = conv.forward_nhwc(x.as_tensor()).unwrap();
+            let narrow = conv.forward_nhwc_narrow(x.as_tensor()).unwrap();
+            for (name, y) in [("fused", fused), ("narrow", narrow)] {
+                assert_eq!(y.dims(), oracle.dims());
+                assert!(max_abs_diff(&y, &oracle) < 1e-5, "{name}: values differ for {h} {c} {o} {k} {s} {p}");
+                let g = (&y * &coef).unwrap().sum_all().unwrap().backward().unwrap();
+                for t in [&conv.weight, &conv.bias, x.as_tensor()] {
+                    let (a, b) = (g.get(t).unwrap(), g_oracle.get(t).unwrap());
+                    let scale = b.abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap();
+                    assert!(
+                        max_abs_diff(a, b) < 1e-4 * scale.max(1.0),
+                        "{name}: grads differ for {h} {c} {o} {k} {s} {p}"
+                    );
+                }
             }
         }
     }

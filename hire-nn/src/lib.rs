@@ -16,6 +16,7 @@
 //! `RAYON_NUM_THREADS=1` (more threads make candle slower when the other core is busy).
 
 pub mod encoder;
+pub mod im2col;
 pub mod init;
 pub mod layers;
 pub mod obs;

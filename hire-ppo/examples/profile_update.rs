@@ -1,0 +1,64 @@
+//! Times the pieces of one PPO minibatch step on the MiniGrid agent (optimisation work).
+//! `RAYON_NUM_THREADS=1 cargo run --release -p hire-ppo --example profile_update`
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+use hire_core::ObsSpace;
+use hire_nn::{Adam, AdamConfig, EncoderKind};
+use hire_ppo::agent::Agent;
+use hire_ppo::loss::{LossCoefs, LossInput, ppo_loss};
+use hire_ppo::rng::Pcg32;
+
+fn main() {
+    let dev = Device::Cpu;
+    let m = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1024usize);
+    let agent =
+        Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, EncoderKind::Minigrid, 0, 1, 1.0, &dev, &mut Pcg32::new(0, 1))
+            .unwrap();
+    let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
+    let x = agent.input_from_vec((0..m * 147).map(|i| (i % 11) as f32).collect(), m).unwrap();
+    let actions = Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap();
+    let old_logp = Tensor::from_vec(vec![-1.9f32; m], m, &dev).unwrap();
+    let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
+    let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
+    let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
+    let c = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
+    let reps = 5;
+    let (mut tf, mut tl, mut tb, mut ts) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..reps + 1 {
+        let t0 = Instant::now();
+        let (logits, values) = agent.forward(&x).unwrap();
+        let t1 = Instant::now();
+        let input = LossInput {
+            logits: &logits,
+            values: &values,
+            actions: &actions,
+            old_logp: &old_logp,
+            advantages: &adv,
+            returns: &ret,
+            old_values: &oldv,
+        };
+        let (loss, _) = ppo_loss(&input, &c).unwrap();
+        let t2 = Instant::now();
+        let mut grads = loss.backward().unwrap();
+        let t3 = Instant::now();
+        hire_nn::clip_grad_norm(&mut grads, opt.vars(), 0.5).unwrap();
+        opt.step(&grads).unwrap();
+        let t4 = Instant::now();
+        if i > 0 {
+            tf += (t1 - t0).as_secs_f64();
+            tl += (t2 - t1).as_secs_f64();
+            tb += (t3 - t2).as_secs_f64();
+            ts += (t4 - t3).as_secs_f64();
+        }
+    }
+    let ms = |x: f64| x * 1e3 / reps as f64;
+    println!(
+        "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms, clip+adam {:.1} ms, total {:.1} ms",
+        ms(tf),
+        ms(tl),
+        ms(tb),
+        ms(ts),
+        ms(tf + tl + tb + ts)
+    );
+}

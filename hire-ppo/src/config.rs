@@ -1,0 +1,437 @@
+//! PPO configuration: the paper's presets (Appendix B, table "ppo_params"), TOML round-trip,
+//! and validation with one-line errors naming the field.
+
+use serde::{Deserialize, Serialize};
+
+use hire_core::{Error, Result};
+use hire_nn::EncoderKind;
+
+/// Which rewards PPO trains on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardMode {
+    /// `r = ext_scale * E + beta_u * f(I)` (the default).
+    #[default]
+    Mixed,
+    /// `r = beta_u * f(I)` only (unsupervised pre-training).
+    Intrinsic,
+    /// `r = ext_scale * E` only; the reward hook is not called at all.
+    Extrinsic,
+}
+
+/// Training phase, recorded in every metrics line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    #[default]
+    Train,
+    Pretrain,
+    Finetune,
+}
+
+impl Phase {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Train => "train",
+            Phase::Pretrain => "pretrain",
+            Phase::Finetune => "finetune",
+        }
+    }
+}
+
+/// Every PPO setting. Unknown keys in a TOML file are errors; missing keys take the `minigrid`
+/// preset's value (load a preset with [`PpoConfig::preset`] and override fields instead when the
+/// env family is not MiniGrid).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Name of the preset these values started from (informational).
+    pub preset: String,
+    pub num_envs: usize,
+    /// Rollout length T per env.
+    pub num_steps: usize,
+    /// Environment steps of the main phase (sets the learning-rate annealing horizon).
+    pub total_steps: u64,
+    /// Intrinsic-only pre-training steps before the main phase (ALE-5: 5M; 0 = none). Used by the CLI.
+    pub pretrain_steps: u64,
+    pub lr: f64,
+    /// Linear learning-rate annealing to 0 over the phase, as CleanRL.
+    pub anneal_lr: bool,
+    pub gamma: f64,
+    pub gae_lambda: f64,
+    /// Samples per minibatch (the paper's "batch size"); a rollout is `num_envs * num_steps`.
+    pub minibatch_size: usize,
+    pub update_epochs: usize,
+    /// Normalise advantages per minibatch.
+    pub norm_adv: bool,
+    /// Policy ratio clip.
+    pub clip_coef: f64,
+    /// Clip the value loss (range `vf_clip`).
+    pub clip_vloss: bool,
+    pub vf_clip: f64,
+    pub ent_coef: f64,
+    pub vf_coef: f64,
+    pub max_grad_norm: f64,
+    pub adam_eps: f64,
+    /// Stop the epochs of an update early once the approximate KL exceeds this (0 = never).
+    pub target_kl: f64,
+    /// Intrinsic weight at update 0; `beta_u = beta0 * (1 - kappa)^u`.
+    pub beta0: f64,
+    pub kappa: f64,
+    pub mode: RewardMode,
+    /// Multiplier of the extrinsic reward (the authors' MiniGrid runs used 100).
+    pub ext_scale: f64,
+    /// Intrinsic returns cut at episode ends (true) or continuing across them (needs `two_head`).
+    pub int_episodic: bool,
+    /// Separate value heads and GAE for extrinsic and intrinsic rewards.
+    pub two_head: bool,
+    pub gamma_int: f64,
+    /// Advantage weights of the two-head critic: `c_ext * A_ext + c_int * A_int`.
+    pub c_ext: f64,
+    pub c_int: f64,
+    /// Bootstrap truncated episodes with `V(final obs)` (CleanRL treats truncation as termination).
+    pub bootstrap_truncated: bool,
+    /// Policy encoder: `auto` (from the obs space) or an encoder name (`espeholt` for the peer
+    /// comparison, `minigrid`, `impala`, `nature`, `mnih`, `mlp`).
+    pub network: String,
+    /// Encoder output size (0 = the network's own).
+    pub latent: usize,
+    /// Observation multiplier; 0 = auto (1/255 when the space's high is 255, else 1).
+    pub obs_scale: f64,
+    /// Random-action warm-up steps per env for observation normalisers (0 = `20 * num_steps`).
+    pub warmup_steps: usize,
+    /// Compute threads (applied by the binary via [`crate::set_threads`]).
+    pub threads: usize,
+    /// Write a checkpoint every this many updates (0 = only at the end).
+    pub checkpoint_every: u64,
+    pub seed: u64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self::minigrid()
+    }
+}
+
+impl PpoConfig {
+    /// Preset names.
+    pub const PRESETS: [&'static str; 3] = ["minigrid", "procgen", "ale5"];
+
+    /// The paper's MiniGrid column (clip 0.1 as the authors' MiniGrid runs, rewards.md §5.5).
+    pub fn minigrid() -> Self {
+        Self {
+            preset: "minigrid".into(),
+            num_envs: 256,
+            num_steps: 32,
+            total_steps: 10_000_000,
+            pretrain_steps: 0,
+            lr: 2.5e-4,
+            anneal_lr: true,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            minibatch_size: 1024,
+            update_epochs: 4,
+            norm_adv: true,
+            clip_coef: 0.1,
+            clip_vloss: true,
+            vf_clip: 0.1,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            adam_eps: 1e-5,
+            target_kl: 0.0,
+            beta0: 0.25,
+            kappa: 0.0,
+            mode: RewardMode::Mixed,
+            ext_scale: 1.0,
+            int_episodic: true,
+            two_head: false,
+            gamma_int: 0.99,
+            c_ext: 2.0,
+            c_int: 1.0,
+            bootstrap_truncated: true,
+            network: "auto".into(),
+            latent: 0,
+            obs_scale: 0.0,
+            warmup_steps: 0,
+            threads: 1,
+            checkpoint_every: 0,
+            seed: 0,
+        }
+    }
+
+    /// The paper's Procgen column (policy clip 0.2 as the library's Procgen config).
+    pub fn procgen() -> Self {
+        Self {
+            preset: "procgen".into(),
+            num_envs: 64,
+            num_steps: 256,
+            total_steps: 25_000_000,
+            lr: 5e-4,
+            gamma: 0.999,
+            minibatch_size: 2048,
+            update_epochs: 3,
+            clip_coef: 0.2,
+            vf_clip: 0.2,
+            beta0: 0.1,
+            gamma_int: 0.99,
+            ..Self::minigrid()
+        }
+    }
+
+    /// The paper's ALE-5 column (5M steps after 5M intrinsic-only pre-training).
+    pub fn ale5() -> Self {
+        Self {
+            preset: "ale5".into(),
+            num_envs: 8,
+            num_steps: 128,
+            total_steps: 5_000_000,
+            pretrain_steps: 5_000_000,
+            minibatch_size: 256,
+            beta0: 0.1,
+            ..Self::minigrid()
+        }
+    }
+
+    /// A preset by name.
+    pub fn preset(name: &str) -> Result<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "minigrid" => Ok(Self::minigrid()),
+            "procgen" => Ok(Self::procgen()),
+            "ale5" | "ale-5" | "ale" => Ok(Self::ale5()),
+            _ => {
+                Err(Error::Config(format!("unknown PPO preset `{name}`; expected one of {}", Self::PRESETS.join(", "))))
+            }
+        }
+    }
+
+    /// Parse TOML (unknown keys are errors); missing keys come from `base`.
+    pub fn from_toml_over(base: &Self, text: &str) -> Result<Self> {
+        let over: toml::Table = toml::from_str(text).map_err(|e| Error::Config(first_line(&e.to_string())))?;
+        let mut v = toml::Table::try_from(base).map_err(|e| Error::Config(e.to_string()))?;
+        for (k, val) in over {
+            if !v.contains_key(&k) {
+                let keys: Vec<&str> = v.keys().map(|s| s.as_str()).collect();
+                let near = hire_core::registry::closest(&k, keys.iter().copied(), 3);
+                return Err(Error::Config(format!(
+                    "unknown PPO key `{k}`; did you mean {}?",
+                    hire_core::registry::quote(&near)
+                )));
+            }
+            v.insert(k, val);
+        }
+        let cfg: Self = v.try_into().map_err(|e: toml::de::Error| Error::Config(first_line(e.message())))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Set one field from a `key=value` string (value parsed as TOML, bare words as strings).
+    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        let raw = format!("{key} = {value}");
+        let text = if toml::from_str::<toml::Table>(&raw).is_ok() {
+            raw
+        } else {
+            format!("{key} = {}", toml::Value::String(value.to_string()))
+        };
+        *self = Self::from_toml_over(self, &text)?;
+        Ok(())
+    }
+
+    /// TOML text of every field (the resolved config written next to a run).
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string(self).map_err(|e| Error::Config(e.to_string()))
+    }
+
+    /// The policy encoder for an obs space (`network`, or the space's default when `auto`).
+    pub fn encoder_kind(&self, space: &hire_core::ObsSpace) -> Result<EncoderKind> {
+        if self.network.eq_ignore_ascii_case("auto") {
+            Ok(EncoderKind::for_policy(space))
+        } else {
+            EncoderKind::from_name(&self.network).map_err(|_| {
+                Error::Config(format!(
+                    "`network` must be `auto` or one of {}, got `{}`",
+                    EncoderKind::ALL.map(|k| k.name()).join(", "),
+                    self.network
+                ))
+            })
+        }
+    }
+
+    /// Samples per rollout.
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+
+    /// Warm-up steps per env actually used.
+    pub fn warmup_steps_per_env(&self) -> usize {
+        if self.warmup_steps == 0 { 20 * self.num_steps } else { self.warmup_steps }
+    }
+
+    /// `beta_u = beta0 * (1 - kappa)^u`.
+    pub fn beta(&self, update: u64) -> f64 {
+        self.beta0 * (1.0 - self.kappa).powf(update as f64)
+    }
+
+    /// Check every value; the error names the field and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        fn bad(field: &str, want: &str, got: impl std::fmt::Display) -> Result<()> {
+            Err(Error::Config(format!("`{field}` must be {want}, got {got}")))
+        }
+        let pos_usize = [
+            ("num_envs", self.num_envs),
+            ("num_steps", self.num_steps),
+            ("minibatch_size", self.minibatch_size),
+            ("update_epochs", self.update_epochs),
+            ("threads", self.threads),
+        ];
+        for (f, v) in pos_usize {
+            if v == 0 {
+                return bad(f, "at least 1", v);
+            }
+        }
+        if self.minibatch_size > self.batch_size() {
+            return bad(
+                "minibatch_size",
+                &format!("at most num_envs * num_steps = {}", self.batch_size()),
+                self.minibatch_size,
+            );
+        }
+        let positive = [
+            ("lr", self.lr),
+            ("clip_coef", self.clip_coef),
+            ("vf_clip", self.vf_clip),
+            ("max_grad_norm", self.max_grad_norm),
+            ("adam_eps", self.adam_eps),
+        ];
+        for (f, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, "a positive number", v);
+            }
+        }
+        let non_negative = [
+            ("ent_coef", self.ent_coef),
+            ("vf_coef", self.vf_coef),
+            ("beta0", self.beta0),
+            ("target_kl", self.target_kl),
+            ("c_ext", self.c_ext),
+            ("c_int", self.c_int),
+            ("obs_scale", self.obs_scale),
+        ];
+        for (f, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, "a number >= 0", v);
+            }
+        }
+        for (f, v) in [("gamma", self.gamma), ("gamma_int", self.gamma_int)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return bad(f, "in (0, 1]", v);
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad("gae_lambda", "in [0, 1]", self.gae_lambda);
+        }
+        if !(0.0..1.0).contains(&self.kappa) {
+            return bad("kappa", "in [0, 1)", self.kappa);
+        }
+        if !self.ext_scale.is_finite() {
+            return bad("ext_scale", "finite", self.ext_scale);
+        }
+        if !self.int_episodic && !self.two_head {
+            return Err(Error::Config(
+                "`int_episodic = false` needs `two_head = true` (one value head cannot mix cut and uncut returns)"
+                    .into(),
+            ));
+        }
+        if !self.network.eq_ignore_ascii_case("auto") && EncoderKind::from_name(&self.network).is_err() {
+            return bad(
+                "network",
+                "`auto` or an encoder name (minigrid, espeholt, mnih, impala, nature, mlp)",
+                &self.network,
+            );
+        }
+        Ok(())
+    }
+}
+
+fn first_line(s: &str) -> String {
+    s.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ").replace("  ", " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_match_the_paper_table() {
+        let m = PpoConfig::preset("minigrid").unwrap();
+        assert_eq!(
+            (m.num_envs, m.num_steps, m.total_steps, m.minibatch_size, m.update_epochs),
+            (256, 32, 10_000_000, 1024, 4)
+        );
+        assert_eq!((m.lr, m.gamma, m.vf_clip, m.clip_coef, m.beta0), (2.5e-4, 0.99, 0.1, 0.1, 0.25));
+        let p = PpoConfig::preset("procgen").unwrap();
+        assert_eq!(
+            (p.num_envs, p.num_steps, p.total_steps, p.minibatch_size, p.update_epochs),
+            (64, 256, 25_000_000, 2048, 3)
+        );
+        assert_eq!((p.lr, p.gamma, p.vf_clip, p.beta0), (5e-4, 0.999, 0.2, 0.1));
+        let a = PpoConfig::preset("ale5").unwrap();
+        assert_eq!(
+            (a.num_envs, a.num_steps, a.total_steps, a.pretrain_steps, a.minibatch_size),
+            (8, 128, 5_000_000, 5_000_000, 256)
+        );
+        assert_eq!((a.lr, a.gamma, a.vf_clip, a.beta0), (2.5e-4, 0.99, 0.1, 0.1));
+        for c in [m, p, a] {
+            c.validate().unwrap();
+            assert_eq!(
+                (c.gae_lambda, c.ent_coef, c.vf_coef, c.max_grad_norm, c.adam_eps),
+                (0.95, 0.01, 0.5, 0.5, 1e-5)
+            );
+        }
+        assert!(PpoConfig::preset("atari").unwrap_err().to_string().contains("minigrid, procgen, ale5"));
+    }
+
+    #[test]
+    fn toml_round_trips_and_rejects_unknown_keys() {
+        let c = PpoConfig::procgen();
+        let text = c.to_toml().unwrap();
+        assert_eq!(PpoConfig::from_toml_over(&PpoConfig::minigrid(), &text).unwrap(), c);
+        let e = PpoConfig::from_toml_over(&c, "learning_rate = 0.1").unwrap_err().to_string();
+        assert!(e.contains("unknown PPO key `learning_rate`") && !e.contains('\n'), "{e}");
+        let over = PpoConfig::from_toml_over(&c, "lr = 0.001\nnetwork = \"espeholt\"").unwrap();
+        assert_eq!((over.lr, over.network.as_str(), over.num_envs), (0.001, "espeholt", 64));
+    }
+
+    #[test]
+    fn set_parses_values_and_validation_names_the_field() {
+        let mut c = PpoConfig::minigrid();
+        c.set("kappa", "0.001").unwrap();
+        c.set("mode", "intrinsic").unwrap();
+        c.set("network", "espeholt").unwrap();
+        assert_eq!((c.kappa, c.mode, c.network.as_str()), (0.001, RewardMode::Intrinsic, "espeholt"));
+        let cases = [
+            ("lr", "-1", "`lr` must be a positive number"),
+            ("gamma", "1.5", "`gamma` must be in (0, 1]"),
+            ("num_envs", "0", "`num_envs` must be at least 1"),
+            ("minibatch_size", "100000", "`minibatch_size` must be at most"),
+            ("kappa", "1", "`kappa` must be in [0, 1)"),
+            ("int_episodic", "false", "`int_episodic = false` needs `two_head = true`"),
+            ("network", "resnet", "`network` must be"),
+        ];
+        for (k, v, want) in cases {
+            let e = c.clone().set(k, v).unwrap_err().to_string();
+            assert!(e.contains(want), "{k}={v}: {e}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+        assert!(c.clone().set("mode", "both").is_err());
+    }
+
+    #[test]
+    fn beta_decays_per_update() {
+        let mut c = PpoConfig::minigrid();
+        assert_eq!(c.beta(0), 0.25);
+        c.kappa = 0.5;
+        assert_eq!(c.beta(2), 0.0625);
+    }
+}

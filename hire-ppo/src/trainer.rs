@@ -1,0 +1,683 @@
+//! The PPO loop, in the order of CleanRL's ppo.py: rollout, (intrinsic rewards), GAE, epochs of
+//! shuffled minibatches, metrics; plus warm-up, phases and checkpoints.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use candle_core::Tensor;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, argmax, sample_categorical};
+use crate::config::{Phase, PpoConfig, RewardMode};
+use crate::gae::{GaeInput, gae, next_values};
+use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
+use crate::metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, Timing};
+use crate::rng::Pcg32;
+use hire_core::space::ObsDtype;
+use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, VecEnv};
+use hire_nn::{Adam, AdamConfig, HireResultExt};
+
+/// Checkpoint format version (bumped on incompatible changes).
+const FORMAT: u32 = 1;
+
+/// Counters and RNG streams: everything besides networks that a resumed run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct State {
+    /// Index of the next update.
+    update: u64,
+    global_step: u64,
+    phase: Phase,
+    mode: RewardMode,
+    /// Learning-rate annealing runs from `phase_start_update` over `phase_updates` updates.
+    phase_start_update: u64,
+    phase_updates: u64,
+    /// Actions and minibatch shuffles.
+    rng: Pcg32,
+    /// Sampling in [`Trainer::act`], kept apart so evaluation does not perturb training.
+    eval_rng: Pcg32,
+    /// Warm-up done and envs reset with `env_seed`.
+    started: bool,
+    env_seed: u64,
+    episode_start: Vec<bool>,
+    episodes: EpisodeWindow,
+}
+
+#[derive(Serialize, Deserialize)]
+struct CheckpointMeta {
+    format: u32,
+    config: PpoConfig,
+    state: State,
+}
+
+/// PPO training of one agent on one vector env with one intrinsic-reward hook.
+pub struct Trainer {
+    cfg: PpoConfig,
+    env: Box<dyn VecEnv>,
+    hook: Box<dyn RewardHook>,
+    agent: Agent,
+    opt: Adam,
+    st: State,
+    rollout: Rollout,
+    /// Log-probability of the taken action, `T x N`.
+    logp: Vec<f32>,
+    /// Rollout values, `T x N x heads`.
+    values: Vec<f32>,
+    /// Every action since the envs were reset with `env_seed`: the env state a resume replays
+    /// (the `VecEnv` trait has no state save).
+    action_log: Vec<u32>,
+    checkpoint_dir: Option<PathBuf>,
+}
+
+impl std::fmt::Debug for Trainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trainer").field("update", &self.st.update).field("global_step", &self.st.global_step).finish()
+    }
+}
+
+fn updates_for(steps: u64, batch: usize) -> u64 {
+    steps.div_ceil(batch as u64).max(1)
+}
+
+impl Trainer {
+    /// A fresh agent for `env` (whose `num_envs` must equal `cfg.num_envs`). Nothing is stepped
+    /// until the first [`train_until`](Self::train_until).
+    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, hook: Box<dyn RewardHook>) -> Result<Self> {
+        cfg.validate()?;
+        if env.num_envs() != cfg.num_envs {
+            return Err(Error::Config(format!(
+                "`num_envs` is {} but the env has {} envs",
+                cfg.num_envs,
+                env.num_envs()
+            )));
+        }
+        let space = env.obs_space();
+        let actions = env.action_space().n;
+        if actions == 0 {
+            return Err(Error::Env("the env has no actions".into()));
+        }
+        let scale = if cfg.obs_scale > 0.0 {
+            cfg.obs_scale as f32
+        } else if space.dtype == ObsDtype::U8 && space.high >= 255.0 {
+            1.0 / 255.0
+        } else {
+            1.0
+        };
+        let kind = cfg.encoder_kind(&space)?;
+        let heads = if cfg.two_head { 2 } else { 1 };
+        let device = hire_nn::device(hire_core::Device::Cpu)?;
+        // Separate streams: weights, training (actions, shuffles), evaluation.
+        let mut init_rng = Pcg32::new(cfg.seed, 1);
+        let agent = Agent::new(&space, actions, kind, cfg.latent, heads, scale, &device, &mut init_rng)?;
+        let opt = Adam::new(&agent.varmap, AdamConfig { lr: cfg.lr, eps: cfg.adam_eps, ..Default::default() })?;
+        let (t, n) = (cfg.num_steps, cfg.num_envs);
+        let st = State {
+            update: 0,
+            global_step: 0,
+            phase: Phase::Train,
+            mode: cfg.mode,
+            phase_start_update: 0,
+            phase_updates: updates_for(cfg.total_steps, cfg.batch_size()),
+            rng: Pcg32::new(cfg.seed, 2),
+            eval_rng: Pcg32::new(cfg.seed, 3),
+            started: false,
+            env_seed: cfg.seed,
+            episode_start: vec![true; n],
+            episodes: EpisodeWindow::new(100),
+        };
+        let rollout = Rollout::new(t, n, space, env.action_space());
+        Ok(Self {
+            logp: vec![0.0; t * n],
+            values: vec![0.0; t * n * heads],
+            cfg,
+            env,
+            hook,
+            agent,
+            opt,
+            st,
+            rollout,
+            action_log: Vec::new(),
+            checkpoint_dir: None,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &PpoConfig {
+        &self.cfg
+    }
+    /// Index of the next update (= updates done).
+    pub fn update_index(&self) -> u64 {
+        self.st.update
+    }
+    /// Environment steps done (warm-up not counted).
+    pub fn global_step(&self) -> u64 {
+        self.st.global_step
+    }
+    /// Current phase.
+    pub fn phase(&self) -> Phase {
+        self.st.phase
+    }
+    /// Current reward mode.
+    pub fn mode(&self) -> RewardMode {
+        self.st.mode
+    }
+    /// The last-100-episodes window.
+    pub fn episodes(&self) -> &EpisodeWindow {
+        &self.st.episodes
+    }
+    /// The network (for inspection and custom evaluation).
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+    /// The reward hook.
+    pub fn hook(&self) -> &dyn RewardHook {
+        self.hook.as_ref()
+    }
+    /// Reward component names (CSV columns).
+    pub fn component_names(&self) -> Vec<String> {
+        self.hook.component_names()
+    }
+
+    /// Write a checkpoint every `checkpoint_every` updates and at the end of each
+    /// [`train_until`](Self::train_until) into `dir` (replaced atomically each time).
+    pub fn set_checkpoint_dir(&mut self, dir: Option<PathBuf>) {
+        self.checkpoint_dir = dir;
+    }
+
+    /// Start a new phase (e.g. pre-training on intrinsic rewards, then fine-tuning on extrinsic
+    /// ones): the learning rate anneals afresh over `steps`; counters and the agent carry on.
+    pub fn set_phase(&mut self, phase: Phase, mode: RewardMode, steps: u64) {
+        self.st.phase = phase;
+        self.st.mode = mode;
+        self.st.phase_start_update = self.st.update;
+        self.st.phase_updates = updates_for(steps, self.cfg.batch_size());
+    }
+
+    /// Does this update call the reward hook?
+    fn uses_hook(&self) -> bool {
+        self.st.mode != RewardMode::Extrinsic && !self.hook.is_extrinsic()
+    }
+
+    /// Warm-up (when a module wants it) and the env reset that starts training.
+    fn start(&mut self) -> Result<()> {
+        let n = self.cfg.num_envs;
+        if self.uses_hook() && self.hook.wants_obs_warmup() {
+            // Uniformly random actions; observations fed in chunks of one rollout length, as
+            // the library's init_normalization does. Not counted as training steps.
+            let steps = self.cfg.warmup_steps_per_env();
+            let len = self.rollout.obs_len();
+            let mut buf = ObsData::zeros(self.rollout.obs_space.dtype, self.cfg.num_steps * n * len);
+            let a = self.env.action_space().n as u32;
+            self.env.reset(self.cfg.seed ^ 0x9e37_79b9_7f4a_7c15)?;
+            let mut filled = 0;
+            for _ in 0..steps {
+                let actions: Vec<u32> = (0..n).map(|_| self.st.rng.below(a)).collect();
+                self.env.step(&actions)?;
+                buf.write_at(filled * n * len, self.env.obs());
+                filled += 1;
+                if filled == self.cfg.num_steps {
+                    self.hook.warmup(buf.as_ref(), filled * n)?;
+                    filled = 0;
+                }
+            }
+            if filled > 0 {
+                self.hook.warmup(buf.as_ref().slice(0, filled * n * len), filled * n)?;
+            }
+        }
+        self.st.env_seed = self.cfg.seed;
+        self.env.reset(self.st.env_seed)?;
+        self.action_log.clear();
+        self.st.episode_start = vec![true; n];
+        self.st.started = true;
+        Ok(())
+    }
+
+    /// Train until `total_steps` environment steps (global, across phases) or until `on_update`
+    /// breaks. `on_update` sees each update's record (write it, print progress, check Ctrl-C).
+    /// Checkpoints are written after the callback, so a checkpoint's metrics are on disk.
+    pub fn train_until(
+        &mut self,
+        total_steps: u64,
+        on_update: &mut dyn FnMut(&MetricsRecord) -> ControlFlow<()>,
+    ) -> Result<()> {
+        if !self.st.started {
+            self.start()?;
+        }
+        let mut saved_at = None;
+        while self.st.global_step < total_steps {
+            let rec = self.update()?;
+            let stop = on_update(&rec).is_break();
+            let every = self.cfg.checkpoint_every;
+            if let Some(dir) = self.checkpoint_dir.clone()
+                && every > 0
+                && self.st.update.is_multiple_of(every)
+            {
+                self.save_checkpoint(&dir)?;
+                saved_at = Some(self.st.update);
+            }
+            if stop {
+                break;
+            }
+        }
+        if let Some(dir) = self.checkpoint_dir.clone()
+            && saved_at != Some(self.st.update)
+        {
+            self.save_checkpoint(&dir)?;
+        }
+        Ok(())
+    }
+
+    /// One rollout and one PPO update.
+    pub fn update(&mut self) -> Result<MetricsRecord> {
+        if !self.st.started {
+            self.start()?;
+        }
+        let t_all = Instant::now();
+        let mut time = Timing::default();
+        let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
+        let len = self.rollout.obs_len();
+        let n_act = self.env.action_space().n;
+        let u = self.st.update;
+
+        // Learning-rate annealing as CleanRL: frac = 1 - (iteration - 1) / num_iterations.
+        let lr = if self.cfg.anneal_lr {
+            let done = u.saturating_sub(self.st.phase_start_update) as f64;
+            self.cfg.lr * (1.0 - done / self.st.phase_updates as f64).max(0.0)
+        } else {
+            self.cfg.lr
+        };
+        self.opt.set_lr(lr);
+        let beta = self.cfg.beta(u);
+        let use_hook = self.uses_hook();
+        self.rollout.update = u;
+        self.rollout.t0 = u * t_len as u64;
+
+        // ---- Rollout: one batched forward over the envs per step.
+        let mut actions = vec![0u32; n];
+        for t in 0..t_len {
+            let ti = Instant::now();
+            let obs = self.env.obs();
+            self.rollout.obs.write_at(t * n * len, obs);
+            let x = self.agent.input(obs, n)?;
+            let (logp, vals) = self.agent.act_host(&x)?;
+            for i in 0..n {
+                let row = &logp[i * n_act..(i + 1) * n_act];
+                let a = sample_categorical(row, self.st.rng.uniform_f32());
+                actions[i] = a as u32;
+                self.logp[t * n + i] = row[a];
+            }
+            self.values[t * n * heads..(t + 1) * n * heads].copy_from_slice(&vals);
+            time.inference_s += ti.elapsed().as_secs_f64();
+
+            let te = Instant::now();
+            self.env.step(&actions)?;
+            time.env_s += te.elapsed().as_secs_f64();
+            self.action_log.extend_from_slice(&actions);
+
+            let r = &mut self.rollout;
+            let rows = t * n..(t + 1) * n;
+            r.next_obs.write_at(t * n * len, self.env.final_obs());
+            r.actions[rows.clone()].copy_from_slice(&actions);
+            r.rewards[rows.clone()].copy_from_slice(self.env.rewards());
+            r.terminated[rows.clone()].copy_from_slice(self.env.terminated());
+            r.truncated[rows.clone()].copy_from_slice(self.env.truncated());
+            r.episode_start[rows.clone()].copy_from_slice(&self.st.episode_start);
+            for i in 0..n {
+                self.st.episode_start[i] = r.terminated[t * n + i] || r.truncated[t * n + i];
+            }
+            for e in self.env.finished() {
+                self.st.episodes.push(*e);
+            }
+            if use_hook {
+                self.hook.watch(&self.rollout.transition(t))?;
+            }
+            self.st.global_step += n as u64;
+        }
+
+        // ---- Intrinsic rewards, computed by the hook on the finished rollout.
+        let (fused, components) = if use_hook {
+            let out = self.hook.compute(&self.rollout)?;
+            time.reward_compute_s = out.compute_s;
+            time.reward_update_s = out.update_s;
+            if out.fused.steps != t_len || out.fused.envs != n {
+                return Err(Error::Invalid(format!(
+                    "reward hook returned {}x{}, expected {t_len}x{n}",
+                    out.fused.steps, out.fused.envs
+                )));
+            }
+            if !out.fused.is_finite() {
+                return Err(Error::NonFinite("fused intrinsic reward".into()));
+            }
+            let comps = out
+                .components
+                .iter()
+                .map(|c| ComponentMetric { name: c.name.clone(), mean: c.mean, std: c.std })
+                .collect();
+            (Some(out.fused), comps)
+        } else {
+            (None, Vec::new())
+        };
+
+        let tp = Instant::now();
+        let (advantages, returns) = self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
+
+        // ---- PPO epochs over shuffled minibatches.
+        let (stats, grad_norm) = self.optimise(&advantages, &returns)?;
+        time.ppo_s = tp.elapsed().as_secs_f64();
+
+        let ev = explained_variance(&self.values, &returns, heads);
+        let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
+        self.st.update += 1;
+        time.total_s = t_all.elapsed().as_secs_f64();
+        Ok(MetricsRecord {
+            update: u,
+            global_step: self.st.global_step,
+            phase: self.st.phase,
+            sps: (t_len * n) as f64 / time.total_s.max(1e-9),
+            episodes: self.st.episodes.total,
+            return_mean,
+            return_median,
+            success_rate,
+            length_mean,
+            policy_loss: stats.policy_loss,
+            value_loss: stats.value_loss,
+            entropy: stats.entropy,
+            approx_kl: stats.approx_kl,
+            clip_frac: stats.clip_frac,
+            explained_variance: ev,
+            grad_norm,
+            lr,
+            beta,
+            intrinsic_mean: fused.as_ref().map(|f| f.mean()).unwrap_or(0.0),
+            components,
+            time,
+        })
+    }
+
+    /// Rewards per head (r = scale * E + beta * f(I) before GAE), then GAE per head.
+    /// Returns the combined advantages (`T*N`) and the returns (`T*N*heads`).
+    fn advantages(&self, fused: Option<&[f32]>, beta: f32) -> Result<(Vec<f32>, Vec<f32>)> {
+        let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
+        let r = &self.rollout;
+        let ext_w = if self.st.mode == RewardMode::Intrinsic { 0.0 } else { self.cfg.ext_scale as f32 };
+        let intr = |k: usize| fused.map_or(0.0, |f| beta * f[k]);
+
+        // Bootstrap values: V(s_T) for the last row, V(true final obs) for truncated steps.
+        let last = self.agent.values_host(&self.agent.input(self.env.obs(), n)?)?;
+        let mut final_values = vec![0f32; t_len * n * heads];
+        let trunc_rows: Vec<usize> = (0..t_len * n).filter(|&k| r.truncated[k] && !r.terminated[k]).collect();
+        if self.cfg.bootstrap_truncated && !trunc_rows.is_empty() {
+            let len = r.obs_len();
+            let mut data = vec![0f32; trunc_rows.len() * len];
+            for (j, &k) in trunc_rows.iter().enumerate() {
+                r.next_obs
+                    .as_ref()
+                    .slice(k * len, (k + 1) * len)
+                    .to_f32_into(&mut data[j * len..(j + 1) * len], self.agent.obs_scale());
+            }
+            let v = self.agent.values_host(&self.agent.input_from_vec(data, trunc_rows.len())?)?;
+            for (j, &k) in trunc_rows.iter().enumerate() {
+                final_values[k * heads..(k + 1) * heads].copy_from_slice(&v[j * heads..(j + 1) * heads]);
+            }
+        }
+
+        let ended: Vec<bool> = (0..t_len * n).map(|k| r.terminated[k] || r.truncated[k]).collect();
+        let no = vec![false; t_len * n];
+        let terminal_ext: Vec<bool> = if self.cfg.bootstrap_truncated { r.terminated.clone() } else { ended.clone() };
+        let trunc_boot: &[bool] = if self.cfg.bootstrap_truncated { &r.truncated } else { &no };
+
+        let mut adv = vec![0f32; t_len * n];
+        let mut ret = vec![0f32; t_len * n * heads];
+        for h in 0..heads {
+            let col = |v: &[f32]| -> Vec<f32> { v.iter().skip(h).step_by(heads).copied().collect() };
+            let (values, last_h, final_h) = (col(&self.values), col(&last), col(&final_values));
+            // Head 0 carries everything (one head) or the extrinsic stream; head 1 the intrinsic one.
+            let (rewards, gamma, episodic): (Vec<f32>, f64, bool) = match (heads, h) {
+                (1, _) => ((0..t_len * n).map(|k| ext_w * r.rewards[k] + intr(k)).collect(), self.cfg.gamma, true),
+                (_, 0) => ((0..t_len * n).map(|k| ext_w * r.rewards[k]).collect(), self.cfg.gamma, true),
+                _ => ((0..t_len * n).map(intr).collect(), self.cfg.gamma_int, self.cfg.int_episodic),
+            };
+            let (terminal, cut, trunc): (&[bool], &[bool], &[bool]) =
+                if episodic { (&terminal_ext, &ended, trunc_boot) } else { (&no, &no, &no) };
+            let nv = next_values(t_len, n, &values, &last_h, trunc, &final_h);
+            let (a, rt) = gae(&GaeInput {
+                steps: t_len,
+                envs: n,
+                rewards: &rewards,
+                values: &values,
+                next_values: &nv,
+                terminal,
+                cut,
+                gamma: gamma as f32,
+                lambda: self.cfg.gae_lambda as f32,
+            });
+            let w = match (heads, h) {
+                (1, _) => 1.0,
+                (_, 0) => self.cfg.c_ext as f32,
+                _ => self.cfg.c_int as f32,
+            };
+            for k in 0..t_len * n {
+                adv[k] += w * a[k];
+                ret[k * heads + h] = rt[k];
+            }
+        }
+        Ok((adv, ret))
+    }
+
+    /// `update_epochs` passes of shuffled minibatches; mean loss statistics and grad norm.
+    fn optimise(&mut self, advantages: &[f32], returns: &[f32]) -> Result<(LossStats, f32)> {
+        let heads = self.agent.heads();
+        let b = self.cfg.batch_size();
+        let mb = self.cfg.minibatch_size;
+        let len = self.rollout.obs_len();
+        let coefs = LossCoefs {
+            clip_coef: self.cfg.clip_coef,
+            clip_vloss: self.cfg.clip_vloss,
+            vf_clip: self.cfg.vf_clip,
+            ent_coef: self.cfg.ent_coef,
+            vf_coef: self.cfg.vf_coef,
+        };
+        let dev = self.agent.device.clone();
+        let mut inds: Vec<usize> = (0..b).collect();
+        let (mut sum, mut grad_sum, mut count) = (LossStats::default(), 0f32, 0usize);
+        let obs = self.rollout.obs.as_ref();
+        for _epoch in 0..self.cfg.update_epochs {
+            self.st.rng.shuffle(&mut inds);
+            let mut epoch_kl = 0f32;
+            let mut epoch_n = 0usize;
+            for chunk in inds.chunks(mb) {
+                let m = chunk.len();
+                let mut x = vec![0f32; m * len];
+                for (j, &k) in chunk.iter().enumerate() {
+                    obs.slice(k * len, (k + 1) * len)
+                        .to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
+                }
+                let x = self.agent.input_from_vec(x, m)?;
+                let mut adv: Vec<f32> = chunk.iter().map(|&k| advantages[k]).collect();
+                if self.cfg.norm_adv {
+                    normalize_advantages(&mut adv);
+                }
+                let gather_h = |v: &[f32]| -> Vec<f32> {
+                    chunk.iter().flat_map(|&k| v[k * heads..(k + 1) * heads].iter().copied()).collect()
+                };
+                let actions = Tensor::from_vec(
+                    chunk.iter().map(|&k| self.rollout.actions[k]).collect::<Vec<u32>>(),
+                    (m, 1),
+                    &dev,
+                )
+                .hire()?;
+                let old_logp =
+                    Tensor::from_vec(chunk.iter().map(|&k| self.logp[k]).collect::<Vec<f32>>(), m, &dev).hire()?;
+                let adv = Tensor::from_vec(adv, m, &dev).hire()?;
+                let ret = Tensor::from_vec(gather_h(returns), (m, heads), &dev).hire()?;
+                let old_v = Tensor::from_vec(gather_h(&self.values), (m, heads), &dev).hire()?;
+                let (logits, values) = self.agent.forward(&x).hire()?;
+                let input = LossInput {
+                    logits: &logits,
+                    values: &values,
+                    actions: &actions,
+                    old_logp: &old_logp,
+                    advantages: &adv,
+                    returns: &ret,
+                    old_values: &old_v,
+                };
+                let (loss, s) = ppo_loss(&input, &coefs).hire()?;
+                if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
+                    return Err(Error::NonFinite("PPO loss".into()));
+                }
+                let gn = self.opt.backward_step(&loss, Some(self.cfg.max_grad_norm))?;
+                sum.policy_loss += s.policy_loss;
+                sum.value_loss += s.value_loss;
+                sum.entropy += s.entropy;
+                sum.approx_kl += s.approx_kl;
+                sum.clip_frac += s.clip_frac;
+                grad_sum += gn;
+                count += 1;
+                epoch_kl += s.approx_kl;
+                epoch_n += 1;
+            }
+            // CleanRL's early stop, checked after each epoch.
+            if self.cfg.target_kl > 0.0 && (epoch_kl / epoch_n.max(1) as f32) as f64 > self.cfg.target_kl {
+                break;
+            }
+        }
+        let c = count.max(1) as f32;
+        let mean = LossStats {
+            policy_loss: sum.policy_loss / c,
+            value_loss: sum.value_loss / c,
+            entropy: sum.entropy / c,
+            approx_kl: sum.approx_kl / c,
+            clip_frac: sum.clip_frac / c,
+        };
+        Ok((mean, grad_sum / c))
+    }
+
+    /// Actions for a batch of observations (`obs.len()` a multiple of one observation), greedy
+    /// (arg-max) or sampled from an evaluation RNG separate from training's.
+    pub fn act(&mut self, obs: ObsRef<'_>, greedy: bool) -> Result<Vec<u32>> {
+        let len = self.rollout.obs_len();
+        if len == 0 || obs.is_empty() || !obs.len().is_multiple_of(len) {
+            return Err(Error::Invalid(format!("act needs whole observations of {len} values, got {}", obs.len())));
+        }
+        let b = obs.len() / len;
+        let (logp, _) = self.agent.act_host(&self.agent.input(obs, b)?)?;
+        let a = self.env.action_space().n;
+        Ok((0..b)
+            .map(|i| {
+                let row = &logp[i * a..(i + 1) * a];
+                (if greedy { argmax(row) } else { sample_categorical(row, self.st.eval_rng.uniform_f32()) }) as u32
+            })
+            .collect())
+    }
+
+    /// Write a checkpoint into `dir` atomically: everything goes into a temp dir next to it,
+    /// which then replaces `dir` by rename. Contents: `model.safetensors`, `optim.safetensors`,
+    /// `state.json` (config, counters, RNG streams, episode window), `actions.bin` (the env
+    /// replay log), `hook/` (the reward hook's own state).
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<()> {
+        let name = dir.file_name().and_then(|s| s.to_str()).unwrap_or("checkpoint").to_string();
+        let parent = dir.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
+        let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        }
+        std::fs::create_dir_all(tmp.join("hook")).map_err(|e| Error::io(&tmp, e))?;
+        let model = tmp.join("model.safetensors");
+        self.agent
+            .varmap
+            .save(&model)
+            .map_err(|e| Error::Backend(format!("{}: {}", model.display(), hire_nn::candle_error(e))))?;
+        self.opt.save(&tmp.join("optim.safetensors"))?;
+        self.hook.save(&tmp.join("hook"))?;
+        let meta = CheckpointMeta { format: FORMAT, config: self.cfg.clone(), state: self.st.clone() };
+        let json = serde_json::to_string_pretty(&meta).map_err(|e| Error::Backend(e.to_string()))?;
+        let sp = tmp.join("state.json");
+        std::fs::write(&sp, json).map_err(|e| Error::io(&sp, e))?;
+        let ap = tmp.join("actions.bin");
+        let bytes: Vec<u8> = self.action_log.iter().flat_map(|a| a.to_le_bytes()).collect();
+        std::fs::write(&ap, bytes).map_err(|e| Error::io(&ap, e))?;
+        // Swap in: a directory cannot be renamed over a non-empty one, so move the old aside first.
+        if dir.exists() {
+            let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+            if old.exists() {
+                std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+            }
+            std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
+            std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
+            std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+        } else {
+            std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
+        }
+        Ok(())
+    }
+
+    /// Continue from a checkpoint written by [`save_checkpoint`](Self::save_checkpoint), with a
+    /// freshly built env and hook of the same kind. The env is brought back to its state by
+    /// resetting it with the recorded seed and replaying the recorded actions, so on CPU with
+    /// the same thread count the continued run equals the uninterrupted one.
+    pub fn resume(dir: &Path, env: Box<dyn VecEnv>, hook: Box<dyn RewardHook>) -> Result<Self> {
+        let sp = dir.join("state.json");
+        let text = std::fs::read_to_string(&sp).map_err(|e| Error::io(&sp, e))?;
+        let meta: CheckpointMeta =
+            serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", sp.display())))?;
+        if meta.format != FORMAT {
+            return Err(Error::Config(format!(
+                "{}: checkpoint format {} (this build reads {FORMAT})",
+                sp.display(),
+                meta.format
+            )));
+        }
+        let mut t = Self::new(meta.config, env, hook)?;
+        let model = dir.join("model.safetensors");
+        t.agent
+            .varmap
+            .load(&model)
+            .map_err(|e| Error::Backend(format!("{}: {}", model.display(), hire_nn::candle_error(e))))?;
+        t.opt.load(&dir.join("optim.safetensors"))?;
+        t.hook.load(&dir.join("hook"))?;
+        let ap = dir.join("actions.bin");
+        let bytes = std::fs::read(&ap).map_err(|e| Error::io(&ap, e))?;
+        t.action_log = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        t.st = meta.state;
+        if t.st.episode_start.len() != t.cfg.num_envs || !t.action_log.len().is_multiple_of(t.cfg.num_envs) {
+            return Err(Error::Config(format!("{}: checkpoint does not match {} envs", dir.display(), t.cfg.num_envs)));
+        }
+        if t.st.started {
+            t.env.reset(t.st.env_seed)?;
+            for chunk in t.action_log.chunks(t.cfg.num_envs) {
+                t.env.step(chunk)?;
+            }
+        }
+        Ok(t)
+    }
+}
+
+/// `1 - Var(returns - values) / Var(returns)` of head 0 (NaN-free: 0 when returns are constant).
+fn explained_variance(values: &[f32], returns: &[f32], heads: usize) -> f32 {
+    let v: Vec<f64> = values.iter().step_by(heads).map(|&x| x as f64).collect();
+    let r: Vec<f64> = returns.iter().step_by(heads).map(|&x| x as f64).collect();
+    let var = |x: &[f64]| {
+        let m = x.iter().sum::<f64>() / x.len().max(1) as f64;
+        x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / x.len().max(1) as f64
+    };
+    let vr = var(&r);
+    if vr == 0.0 {
+        return 0.0;
+    }
+    let diff: Vec<f64> = r.iter().zip(&v).map(|(a, b)| a - b).collect();
+    (1.0 - var(&diff) / vr) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn explained_variance_basics() {
+        assert_eq!(explained_variance(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0], 1), 1.0);
+        assert_eq!(explained_variance(&[0.0, 0.0], &[1.0, 1.0], 1), 0.0);
+        let ev = explained_variance(&[0.0, 9.0, 0.0, 9.0], &[1.0, 0.0, 3.0, 0.0], 2);
+        assert!((ev - 0.0).abs() < 1e-6, "{ev}");
+    }
+}
