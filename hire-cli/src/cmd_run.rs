@@ -194,7 +194,9 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
         ppo.threads = t;
     }
     ppo.seed = a.seed;
-    let pretrain = a.pretrain_steps.unwrap_or(0);
+    // The ALE-5 preset carries the paper's unsupervised protocol (5M intrinsic-only steps first);
+    // an extrinsic-only spec has nothing to pre-train on.
+    let pretrain = a.pretrain_steps.unwrap_or(if spec == Spec::Extrinsic { 0 } else { ppo.pretrain_steps });
     let steps = a.finetune_steps.or(a.steps).unwrap_or(ppo.total_steps);
     ppo.total_steps = steps;
     ppo.pretrain_steps = pretrain;

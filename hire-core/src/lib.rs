@@ -33,7 +33,7 @@ pub use fusion::{Fusion, FusionEntry};
 pub use hybrid::{HybridReward, RewardHook};
 pub use reward::{Device, IntrinsicReward, RewardContext, RewardEntry, UpdateStats};
 pub use rollout::{RewardMatrix, Rollout, Transition};
-pub use space::{ActionSpace, ObsData, ObsRef, ObsSpace};
+pub use space::{ActionSpace, ObsData, ObsDtype, ObsRef, ObsSpace};
 pub use spec::Spec;
 
 /// Re-exported so plugin crates register with the same `inventory` version as hire-core.

@@ -125,7 +125,8 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
             // Compare bare names: `MiniGrid-` prefixes, `-v0` suffixes and `backend:` tags would
             // otherwise dominate the distance.
             let key = bare_env_name(id);
-            let mut scored: Vec<(usize, &str)> = ids.iter().map(|c| (edit_distance(&key, &bare_env_name(c)), c.as_str())).collect();
+            let mut scored: Vec<(usize, &str)> =
+                ids.iter().map(|c| (edit_distance(&key, &bare_env_name(c)), c.as_str())).collect();
             scored.sort();
             let near: Vec<&str> = scored.into_iter().take(3).map(|(_, c)| c).collect();
             Err(Error::Unknown(if near.is_empty() {

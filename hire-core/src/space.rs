@@ -142,7 +142,10 @@ impl ObsData {
             (ObsData::F32(d), ObsRef::U8(s)) => {
                 d[start..start + s.len()].iter_mut().zip(s).for_each(|(o, &x)| *o = x as f32)
             }
-            (ObsData::U8(_), ObsRef::F32(_)) => panic!("cannot store f32 observations in a u8 buffer"),
+            // An env whose space says u8 should not send floats; round and saturate rather than panic.
+            (ObsData::U8(d), ObsRef::F32(s)) => {
+                d[start..start + s.len()].iter_mut().zip(s).for_each(|(o, &x)| *o = x.round().clamp(0.0, 255.0) as u8)
+            }
         }
     }
 }

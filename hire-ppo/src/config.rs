@@ -116,7 +116,7 @@ impl Default for PpoConfig {
 
 impl PpoConfig {
     /// Preset names.
-    pub const PRESETS: [&'static str; 3] = ["minigrid", "procgen", "ale5"];
+    pub const PRESETS: [&'static str; 4] = ["minigrid", "procgen", "ale5", "classic"];
 
     /// The paper's MiniGrid column (clip 0.1 as the authors' MiniGrid runs, rewards.md §5.5).
     pub fn minigrid() -> Self {
@@ -194,10 +194,26 @@ impl PpoConfig {
         }
     }
 
+    /// Small classic-control tasks through Gymnasium (`gym:CartPole-v1`): CleanRL ppo.py's defaults.
+    pub fn classic() -> Self {
+        Self {
+            preset: "classic".into(),
+            num_envs: 4,
+            num_steps: 128,
+            total_steps: 500_000,
+            minibatch_size: 128,
+            clip_coef: 0.2,
+            vf_clip: 0.2,
+            beta0: 0.1,
+            ..Self::minigrid()
+        }
+    }
+
     /// A preset by name.
     pub fn preset(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "minigrid" => Ok(Self::minigrid()),
+            "classic" => Ok(Self::classic()),
             "procgen" => Ok(Self::procgen()),
             "ale5" | "ale-5" | "ale" => Ok(Self::ale5()),
             _ => {
