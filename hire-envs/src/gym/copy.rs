@@ -140,9 +140,19 @@ pub fn f32s_into(src: &Bound<'_, PyAny>, dst: &mut [f32]) -> PyResult<()> {
         .unwrap_or_else(|| Err(PyValueError::new_err("rewards are not a 1-d float or int array")))
 }
 
-/// One observation from `C x (H*W)` planes to `(H*W) x C` pixels (sequential writes, `C` read
-/// streams: the cache-friendly order for ALE's 4-frame stacks).
+/// One observation from `C x (H*W)` planes to `(H*W) x C` pixels: sequential writes, `C`
+/// sequential read streams, and no index arithmetic in the 4-frame case (ALE) so it vectorises.
 fn chw_to_hwc<T: Copy>(src: &[T], dst: &mut [T], hw: usize, c: usize) {
+    if c == 4 {
+        let (p0, rest) = src.split_at(hw);
+        let (p1, rest) = rest.split_at(hw);
+        let (p2, p3) = rest.split_at(hw);
+        let planes = p0.iter().zip(p1).zip(p2).zip(&p3[..hw]);
+        for (px, (((&a, &b), &c), &d)) in dst.chunks_exact_mut(4).zip(planes) {
+            px.copy_from_slice(&[a, b, c, d]);
+        }
+        return;
+    }
     for (p, px) in dst.chunks_exact_mut(c).take(hw).enumerate() {
         for (ch, v) in px.iter_mut().enumerate() {
             *v = src[ch * hw + p];
@@ -170,5 +180,11 @@ mod tests {
         let mut dst = [0; 6];
         chw_to_hwc(&src, &mut dst, 3, 2);
         assert_eq!(dst, [1, 10, 2, 20, 3, 30]);
+        // The 4-plane fast path agrees with the general one.
+        let src: Vec<u8> = (0..20).collect();
+        let mut dst = [0; 20];
+        chw_to_hwc(&src, &mut dst, 5, 4);
+        assert_eq!(dst[..8], [0, 5, 10, 15, 1, 6, 11, 16]);
+        assert_eq!(dst[16..], [4, 9, 14, 19]);
     }
 }
