@@ -299,7 +299,10 @@ impl Encoder {
             Body::Convs(convs, a) => {
                 let mut h = to_layout(x, imp)?;
                 for c in convs {
-                    h = act(&conv(c, &h, imp)?, *a)?;
+                    h = match (imp, a) {
+                        (ConvImpl::Im2col, Act::Relu) => c.forward_nhwc_relu(&h)?,
+                        _ => act(&conv(c, &h, imp)?, *a)?,
+                    };
                 }
                 from_layout(&h, imp)?.flatten_from(1)?
             }
@@ -323,8 +326,11 @@ impl Encoder {
             Some(l) => l.forward(&feats)?.relu()?,
             None => feats,
         };
-        let out = self.fc.forward(&feats)?;
-        if self.opts.kind == EncoderKind::Mlp { Ok(out) } else { out.relu() }
+        match (self.opts.kind, imp) {
+            (EncoderKind::Mlp, _) => self.fc.forward(&feats),
+            (_, ConvImpl::Im2col) => self.fc.forward_relu(&feats),
+            _ => self.fc.forward(&feats)?.relu(),
+        }
     }
 }
 

@@ -6,7 +6,8 @@
 //! in candle, unlike its conv2d backward (conv_transpose2d and a batch-as-channel conv2d) and
 //! unlike `narrow`+`cat` patch gathering (non-contiguous copies and zero-padded adds).
 
-use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor, bail};
+use candle_core::backend::BackendStorage;
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor, bail};
 
 /// Geometry of one square-kernel convolution over an NHWC input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,9 +29,13 @@ impl Geometry {
     }
 
     /// Visit every (patch row offset, input offset) pair of `C` contiguous values.
-    fn for_each(&self, batch: usize, mut f: impl FnMut(usize, usize)) {
+    fn for_each(&self, batch: usize, f: impl FnMut(usize, usize)) {
+        self.for_each_rl(batch, self.row_len(), f)
+    }
+
+    /// As [`for_each`](Self::for_each) for patch rows of length `rl`.
+    fn for_each_rl(&self, batch: usize, rl: usize, mut f: impl FnMut(usize, usize)) {
         let g = *self;
-        let rl = g.row_len();
         for b in 0..batch {
             for oy in 0..g.ho {
                 for ox in 0..g.wo {
@@ -115,5 +120,167 @@ impl CustomOp1 for Col2im {
             out[dst..dst + g.c].iter_mut().zip(&cols[src..src + g.c]).for_each(|(o, v)| *o += v);
         });
         Ok((CpuStorage::F32(out), Shape::from((b, g.h, g.w, g.c))))
+    }
+}
+
+/// Patch rows without the bias column: `(B, H, W, C)` -> `(B * Ho * Wo, k * k * C)`.
+fn patches(g: &Geometry, x: &[f32], dims: &[usize]) -> Result<(Vec<f32>, usize)> {
+    if dims.len() != 4 || dims[1] != g.h || dims[2] != g.w || dims[3] != g.c {
+        bail!("im2col: expected (B, {}, {}, {}), got {dims:?}", g.h, g.w, g.c);
+    }
+    let b = dims[0];
+    let rl = g.k * g.k * g.c;
+    let mut out = vec![0f32; b * g.ho * g.wo * rl];
+    g.for_each_rl(b, rl, |dst, src| out[dst..dst + g.c].copy_from_slice(&x[src..src + g.c]));
+    Ok((out, b * g.ho * g.wo))
+}
+
+/// [`patches`] as a (gradient-free) op, for the fused backward.
+#[derive(Debug, Clone, Copy)]
+struct Patches(Geometry);
+
+impl CustomOp1 for Patches {
+    fn name(&self) -> &'static str {
+        "hire-patches"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let g = self.0;
+        let (out, rows) = patches(&g, f32_slice(s, l, "patches")?, l.dims())?;
+        Ok((CpuStorage::F32(out), Shape::from((rows, g.k * g.k * g.c))))
+    }
+}
+
+/// The adjoint of [`Patches`] (scatter-add of bias-free patch rows).
+#[derive(Debug, Clone, Copy)]
+struct Unpatches(Geometry);
+
+impl CustomOp1 for Unpatches {
+    fn name(&self) -> &'static str {
+        "hire-unpatches"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let g = self.0;
+        let cols = f32_slice(s, l, "unpatches")?;
+        let dims = l.dims();
+        let (per, rl) = (g.ho * g.wo, g.k * g.k * g.c);
+        if dims.len() != 2 || dims[1] != rl || per == 0 || !dims[0].is_multiple_of(per) {
+            bail!("unpatches: bad shape {dims:?}");
+        }
+        let b = dims[0] / per;
+        let mut out = vec![0f32; b * g.h * g.w * g.c];
+        g.for_each_rl(b, rl, |src, dst| {
+            out[dst..dst + g.c].iter_mut().zip(&cols[src..src + g.c]).for_each(|(o, v)| *o += v);
+        });
+        Ok((CpuStorage::F32(out), Shape::from((b, g.h, g.w, g.c))))
+    }
+}
+
+/// `grad * (res > 0)`: ReLU's backward from its output, in one pass.
+#[derive(Debug, Clone, Copy)]
+struct ReluMask;
+
+impl CustomOp2 for ReluMask {
+    fn name(&self) -> &'static str {
+        "hire-relu-mask"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (g, y) = (f32_slice(s1, l1, "relu-mask")?, f32_slice(s2, l2, "relu-mask")?);
+        if l1.dims() != l2.dims() {
+            bail!("relu-mask: shapes differ {:?} {:?}", l1.dims(), l2.dims());
+        }
+        let out: Vec<f32> = g.iter().zip(y).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }).collect();
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+}
+
+/// `relu(T(x) @ m + b)` as one graph node (CPU, f32), with `T` the bias-free im2col of a
+/// convolution (`Some(geometry)`, `x` NHWC) or the identity (`None`, a Linear with `x` `(R, K)`);
+/// `m` is `(K, O)` (any strides), `b` `(O)`. The output is `(R, O)`.
+///
+/// Its backward is three matmul-sized steps (mask, `T(x)^T g`, `g m^T` + col2im) instead of
+/// candle's per-op chain (matmul, broadcast add, relu), each of which allocates a zeroed
+/// gradient and adds into it; the input gradient is skipped when `x` is not tracked.
+#[derive(Debug, Clone, Copy)]
+pub struct AffineRelu(pub Option<Geometry>);
+
+impl CustomOp3 for AffineRelu {
+    fn name(&self) -> &'static str {
+        "hire-affine-relu"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (md, bias) = (l2.dims(), f32_slice(s3, l3, "affine-relu bias")?);
+        if md.len() != 2 || bias.len() != md[1] {
+            bail!("affine-relu: bad weight/bias shapes {md:?} {:?}", l3.dims());
+        }
+        let (k, o) = (md[0], md[1]);
+        let y = match self.0 {
+            Some(g) => {
+                let (cols, r) = patches(&g, f32_slice(s1, l1, "affine-relu")?, l1.dims())?;
+                if k != g.k * g.k * g.c {
+                    bail!("affine-relu: weight rows {k} != patch length {}", g.k * g.k * g.c);
+                }
+                CpuStorage::F32(cols).matmul(s2, (1, r, o, k), &Layout::contiguous((r, k)), l2)?
+            }
+            None => {
+                let xd = l1.dims();
+                if xd.len() != 2 || xd[1] != k {
+                    bail!("affine-relu: input {xd:?} does not match weight {md:?}");
+                }
+                s1.matmul(s2, (1, xd[0], o, k), l1, l2)?
+            }
+        };
+        let CpuStorage::F32(mut y) = y else { bail!("affine-relu: only f32 is supported") };
+        y.chunks_exact_mut(o).for_each(|row| row.iter_mut().zip(bias).for_each(|(v, b)| *v = (*v + b).max(0.0)));
+        let r = y.len() / o;
+        Ok((CpuStorage::F32(y), Shape::from((r, o))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        m: &Tensor,
+        b: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let g = grad.contiguous()?.apply_op2_no_bwd(res, &ReluMask)?;
+        let dm = if m.track_op() {
+            let rows = match self.0 {
+                Some(geo) => x.detach().contiguous()?.apply_op1_no_bwd(&Patches(geo))?,
+                None => x.detach(),
+            };
+            Some(rows.t()?.matmul(&g)?)
+        } else {
+            None
+        };
+        // Column sums as a matmul: candle's dim-0 sum reduction is several times slower.
+        let db = if b.track_op() {
+            let ones = Tensor::ones((1, g.dim(0)?), g.dtype(), g.device())?;
+            Some(ones.matmul(&g)?.reshape(b.dims())?)
+        } else {
+            None
+        };
+        let dx = if x.track_op() {
+            let d = g.matmul(&m.detach().t()?)?;
+            Some(match self.0 {
+                Some(geo) => d.apply_op1_no_bwd(&Unpatches(geo))?,
+                None => d,
+            })
+        } else {
+            None
+        };
+        Ok((dx, dm, db))
     }
 }

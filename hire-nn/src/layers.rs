@@ -135,6 +135,18 @@ impl Linear {
     }
 }
 
+impl Linear {
+    /// `relu(forward(x))` for `(R, in)` input; on CPU in f32 one fused graph node
+    /// ([`crate::im2col::AffineRelu`]) whose backward skips candle's per-op gradient chain.
+    pub fn forward_relu(&self, x: &Tensor) -> CResult<Tensor> {
+        let fused = x.device().is_cpu() && x.dtype() == candle_core::DType::F32 && x.rank() == 2;
+        match (fused, self.inner.bias()) {
+            (true, Some(b)) => x.apply_op3(&self.inner.weight().t()?, b, crate::im2col::AffineRelu(None)),
+            _ => self.forward(x)?.relu(),
+        }
+    }
+}
+
 impl Module for Linear {
     fn forward(&self, x: &Tensor) -> CResult<Tensor> {
         self.inner.forward(x)
@@ -183,6 +195,19 @@ impl Conv2d {
         let wmat = self.weight.permute((2, 3, 1, 0))?.reshape((k * k * c, self.out))?;
         let wmat = Tensor::cat(&[&wmat, &self.bias.reshape((1, self.out))?], 0)?;
         cols.matmul(&wmat)?.reshape((b, g.ho, g.wo, self.out))
+    }
+
+    /// `relu(forward_nhwc(x))`; on CPU in f32 one fused graph node ([`crate::im2col::AffineRelu`]).
+    pub fn forward_nhwc_relu(&self, x: &Tensor) -> CResult<Tensor> {
+        if !x.device().is_cpu() || x.dtype() != candle_core::DType::F32 {
+            return self.forward_nhwc(x)?.relu();
+        }
+        let (b, h, w, c) = x.dims4()?;
+        let g = self.geometry(h, w, c)?;
+        let k = self.k;
+        let wmat = self.weight.permute((2, 3, 1, 0))?.reshape((k * k * c, self.out))?;
+        let y = x.contiguous()?.apply_op3(&wmat, &self.bias, crate::im2col::AffineRelu(Some(g)))?;
+        y.reshape((b, g.ho, g.wo, self.out))
     }
 
     fn geometry(&self, h: usize, w: usize, c: usize) -> CResult<crate::im2col::Geometry> {
@@ -294,6 +319,46 @@ mod tests {
                         "{name}: grads differ for {h} {c} {o} {k} {s} {p}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The fused conv+ReLU and Linear+ReLU nodes == the unfused ops (values and all grads).
+    #[test]
+    fn fused_relu_layers_match_unfused_values_and_grads() {
+        let dev = Device::Cpu;
+        let mut rng = StdRng::seed_from_u64(12);
+        let vm = VarMap::new();
+        let mut b = Builder::new(&vm, &dev, &mut rng);
+        let conv = b.conv2d("c", 3, 5, 3, 2, 1, Init::Torch).unwrap();
+        let lin = b.linear("l", 6, 4, Init::Torch).unwrap();
+        let x =
+            Var::from_tensor(&Tensor::from_vec(init::uniform(2 * 9 * 9, 3, 1.0, b.rng()), (2, 9, 9, 3), &dev).unwrap())
+                .unwrap();
+        let v = Var::from_tensor(&Tensor::from_vec(init::uniform(7, 6, 1.0, b.rng()), (7, 6), &dev).unwrap()).unwrap();
+        let cases: [(Tensor, Tensor, Vec<&Tensor>); 2] = [
+            (
+                conv.forward_nhwc_relu(x.as_tensor()).unwrap(),
+                conv.forward_nhwc(x.as_tensor()).unwrap().relu().unwrap(),
+                vec![&conv.weight, &conv.bias, x.as_tensor()],
+            ),
+            (
+                lin.forward_relu(v.as_tensor()).unwrap(),
+                lin.forward(v.as_tensor()).unwrap().relu().unwrap(),
+                vec![lin.weight(), lin.bias().unwrap(), v.as_tensor()],
+            ),
+        ];
+        for (i, (fused, plain, ts)) in cases.into_iter().enumerate() {
+            assert_eq!(fused.dims(), plain.dims());
+            assert!(max_abs_diff(&fused, &plain) < 1e-5, "case {i}: values differ");
+            let coef =
+                Tensor::from_vec(init::uniform(plain.elem_count(), 1, 1.0, b.rng()), plain.dims(), &dev).unwrap();
+            let gf = (&fused * &coef).unwrap().sum_all().unwrap().backward().unwrap();
+            let gp = (&plain * &coef).unwrap().sum_all().unwrap().backward().unwrap();
+            for t in ts {
+                let (a, p) = (gf.get(t).unwrap(), gp.get(t).unwrap());
+                assert_eq!(a.dims(), p.dims());
+                assert!(max_abs_diff(a, p) < 1e-4, "case {i}: grads differ");
             }
         }
     }
