@@ -12,7 +12,7 @@
 //! Episode boundaries (§11 decision): the ellipsoid is reset to `I / lambda` *before* scoring the
 //! first state of a new episode (the library scores it against the previous episode's ellipsoid).
 
-use candle_core::{Device, Tensor};
+use candle_core::{CpuStorage, Device, InplaceOp2, Layout, Tensor};
 use hire_core::Result;
 
 use crate::common::{be, to_env_major, to_vec};
@@ -120,8 +120,36 @@ impl Ellipsoids {
                 self.p.slice_set(&fresh, 0, i).map_err(be)?;
             }
         }
-        self.p = (&self.p - delta).map_err(be)?;
+        // `P -= Delta` in place on CPU (P is an env-sized 32 MB tensor; a fresh one costs ~30 ms).
+        let delta = delta.contiguous().map_err(be)?;
+        if self.p.device().is_cpu() && self.p.is_contiguous() && self.p.dims() == delta.dims() {
+            self.p.inplace_op2(&delta, &SubAssign).map_err(be)?;
+        } else {
+            self.p = (&self.p - delta).map_err(be)?;
+        }
         Ok(bonus)
+    }
+}
+
+/// `a -= b` for contiguous f32 CPU tensors of one shape.
+struct SubAssign;
+
+impl InplaceOp2 for SubAssign {
+    fn name(&self) -> &'static str {
+        "hire-sub-assign"
+    }
+
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+        let (Some((a0, a1)), Some((b0, b1))) = (l1.contiguous_offsets(), l2.contiguous_offsets()) else {
+            candle_core::bail!("sub-assign: operands must be contiguous")
+        };
+        match (s1, s2) {
+            (CpuStorage::F32(a), CpuStorage::F32(b)) if a1 - a0 == b1 - b0 => {
+                a[a0..a1].iter_mut().zip(&b[b0..b1]).for_each(|(x, y)| *x -= y);
+                Ok(())
+            }
+            _ => candle_core::bail!("sub-assign: f32 operands of one size only"),
+        }
     }
 }
 
