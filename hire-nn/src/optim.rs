@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::backprop::GradStore;
-use candle_core::{DType, Tensor, Var};
+use candle_core::{CpuStorage, DType, InplaceOp2, InplaceOp3, Layout, Tensor, Var};
 use candle_nn::VarMap;
 
 use crate::HireResultExt;
@@ -60,6 +60,77 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Res
 }
 
 /// Adam hyper-parameters.
+fn f32_mut<'a>(s: &'a mut CpuStorage, l: &Layout) -> candle_core::Result<&'a mut [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&mut v[a..b]),
+        _ => candle_core::bail!("adam: contiguous f32 only"),
+    }
+}
+
+fn f32_ref<'a>(s: &'a CpuStorage, l: &Layout, n: usize) -> candle_core::Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) if b - a == n => Ok(&v[a..b]),
+        _ => candle_core::bail!("adam: contiguous f32 operands of one size only"),
+    }
+}
+
+/// `m <- m * beta + g * (1 - beta)` (or with `g^2`), in place.
+struct Ema {
+    beta: f32,
+    /// `1 - beta`, rounded from f64 as candle's scalar ops do.
+    rest: f32,
+    square: bool,
+}
+
+impl InplaceOp2 for Ema {
+    fn name(&self) -> &'static str {
+        "hire-adam-ema"
+    }
+
+    fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
+        let m = f32_mut(s1, l1)?;
+        let g = f32_ref(s2, l2, m.len())?;
+        let (b, c) = (self.beta, self.rest);
+        if self.square {
+            m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + (g * g) * c);
+        } else {
+            m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + g * c);
+        }
+        Ok(())
+    }
+}
+
+/// `theta <- theta - lr * (m * scale_m) / (sqrt(v * scale_v) + eps)`, in place.
+struct AdamApply {
+    lr: f32,
+    scale_m: f32,
+    scale_v: f32,
+    eps: f32,
+}
+
+impl InplaceOp3 for AdamApply {
+    fn name(&self) -> &'static str {
+        "hire-adam-apply"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &mut CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<()> {
+        let th = f32_mut(s1, l1)?;
+        let (m, v) = (f32_ref(s2, l2, th.len())?, f32_ref(s3, l3, th.len())?);
+        for ((t, m), v) in th.iter_mut().zip(m).zip(v) {
+            *t -= ((m * self.scale_m) / ((v * self.scale_v).sqrt() + self.eps)) * self.lr;
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdamConfig {
     pub lr: f64,
@@ -145,6 +216,16 @@ impl Adam {
         let scale_v = 1.0 / (1.0 - beta2.powi(t));
         for ((theta, m), v) in self.vars.iter().zip(&self.m).zip(&self.v) {
             let Some(g) = grads.get(theta.as_tensor()) else { continue };
+            let cpu_f32 = |t: &Tensor| t.device().is_cpu() && t.dtype() == DType::F32 && t.is_contiguous();
+            if [theta.as_tensor(), m.as_tensor(), v.as_tensor(), g].into_iter().all(cpu_f32) {
+                // Same arithmetic in three in-place passes, without the ~12 temporaries.
+                let f = |x: f64| x as f32;
+                m.as_tensor().inplace_op2(g, &Ema { beta: f(beta1), rest: f(1.0 - beta1), square: false }).hire()?;
+                v.as_tensor().inplace_op2(g, &Ema { beta: f(beta2), rest: f(1.0 - beta2), square: true }).hire()?;
+                let apply = AdamApply { lr: f(lr), scale_m: f(scale_m), scale_v: f(scale_v), eps: f(eps) };
+                theta.as_tensor().inplace_op3(m.as_tensor(), v.as_tensor(), &apply).hire()?;
+                continue;
+            }
             // The same expression order as candle-nn's AdamW, so results match it bit for bit.
             let next_m = ((m.as_tensor() * beta1).hire()? + (g * (1.0 - beta1)).hire()?).hire()?;
             let next_v = ((v.as_tensor() * beta2).hire()? + (g.sqr().hire()? * (1.0 - beta2)).hire()?).hire()?;
