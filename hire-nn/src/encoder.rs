@@ -167,6 +167,32 @@ fn act(x: &Tensor, a: Act) -> CResult<Tensor> {
     }
 }
 
+/// 3x3 max pooling with stride 2 of an NCHW tensor (already padded by 1), as the maximum of nine
+/// strided views: candle's `max_pool2d` has no backward when the kernel differs from the stride.
+pub fn max_pool_3x3_s2(h: &Tensor) -> CResult<Tensor> {
+    let (_, _, hp, wp) = h.dims4()?;
+    if hp < 3 || wp < 3 {
+        candle_core::bail!("max_pool_3x3_s2 needs at least 3x3 input, got {hp}x{wp}");
+    }
+    let (ho, wo) = ((hp - 3) / 2 + 1, (wp - 3) / 2 + 1);
+    // One extra edge row/column so every offset has 2 * out elements to fold.
+    let h = h.pad_with_same(2, 0, 1)?.pad_with_same(3, 0, 1)?;
+    let (b, c, _, w) = h.dims4()?;
+    let mut out: Option<Tensor> = None;
+    for dy in 0..3 {
+        // Rows dy, dy + 2, ...: fold pairs of rows and keep the first of each pair.
+        let r = h.narrow(2, dy, 2 * ho)?.reshape((b, c, ho, 2, w))?.narrow(3, 0, 1)?.squeeze(3)?;
+        for dx in 0..3 {
+            let v = r.narrow(3, dx, 2 * wo)?.reshape((b, c, ho, wo, 2))?.narrow(4, 0, 1)?.squeeze(4)?;
+            out = Some(match out {
+                None => v,
+                Some(o) => o.maximum(&v)?,
+            });
+        }
+    }
+    out.ok_or_else(|| candle_core::Error::Msg("empty pooling window".into()))
+}
+
 /// One IMPALA stage: conv 'same' -> maxpool 3/2 -> 2 residual blocks.
 #[derive(Debug, Clone)]
 struct ImpalaStage {
@@ -313,7 +339,7 @@ impl Encoder {
                     h = s.conv.forward_nchw(&h)?;
                     // 'same' padding with the edge value equals -inf padding for a 3x3 max.
                     h = h.pad_with_same(2, 1, 1)?.pad_with_same(3, 1, 1)?;
-                    h = h.max_pool2d_with_stride(3, 2)?;
+                    h = max_pool_3x3_s2(&h)?;
                     for (c0, c1) in &s.res {
                         let r = c1.forward_nchw(&c0.forward_nchw(&h.relu()?)?.relu()?)?;
                         h = (h + r)?;
@@ -454,5 +480,29 @@ mod tests {
         assert_eq!(EncoderKind::for_rewards(&ObsSpace::image(64, 64, 3, 255.0)), EncoderKind::Mnih);
         let s = serde_json::to_string(&EncoderKind::Espeholt).unwrap();
         assert_eq!(s, "\"espeholt\"");
+    }
+}
+
+#[cfg(test)]
+mod maxpool_tests {
+    use candle_core::{Device, Var};
+
+    #[test]
+    fn max_pool_3x3_s2_matches_candle_forward_and_has_a_gradient() {
+        let dev = Device::Cpu;
+        for (h, w) in [(10usize, 10usize), (9, 7), (66, 66)] {
+            let data: Vec<f32> = (0..2 * 3 * h * w).map(|i| ((i * 7919) % 113) as f32 - 50.0).collect();
+            let x = Var::from_vec(data, (2, 3, h, w), &dev).unwrap();
+            let ours = super::max_pool_3x3_s2(x.as_tensor()).unwrap();
+            let want = x.as_tensor().max_pool2d_with_stride(3, 2).unwrap();
+            assert_eq!(ours.dims(), want.dims());
+            let d = (ours.clone() - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            assert_eq!(d, 0.0);
+            // Each output element routes its gradient to one input: the gradient sums to the count.
+            let grads = ours.sum_all().unwrap().backward().unwrap();
+            let g = grads.get(x.as_tensor()).unwrap();
+            let total = g.sum_all().unwrap().to_scalar::<f32>().unwrap();
+            assert_eq!(total as usize, ours.elem_count());
+        }
     }
 }
