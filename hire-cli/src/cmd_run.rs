@@ -166,9 +166,9 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
                     .and_then(|mut t| t.remove("v"))
                     .unwrap_or_else(|| toml::Value::String(value.to_string()));
                 let slot = reward_over.entry(name).or_insert_with(|| serde_json::json!({}));
-                let mut obj = serde_json::Map::new();
-                obj.insert(field.to_string(), toml_to_json(&parsed));
-                merge_json(slot, &serde_json::Value::Object(obj));
+                if let Some(fields) = slot.as_object_mut() {
+                    fields.insert(field.to_string(), toml_to_json(&parsed));
+                }
             }
             Some((prefix, _)) => {
                 return Err(usage(format!(
@@ -235,19 +235,6 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
         ppo,
         rewards,
     })
-}
-
-fn merge_json(base: &mut serde_json::Value, over: &serde_json::Value) {
-    if let (Some(b), Some(o)) = (base.as_object_mut(), over.as_object()) {
-        for (k, v) in o {
-            match b.get_mut(k) {
-                Some(slot) if slot.is_object() && v.is_object() => merge_json(slot, v),
-                _ => {
-                    b.insert(k.clone(), v.clone());
-                }
-            }
-        }
-    }
 }
 
 /// The env and the reward hook of a resolved run.

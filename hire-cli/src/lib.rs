@@ -88,6 +88,15 @@ impl Failure {
     }
 }
 
+/// A flag that Ctrl-C sets: training loops finish the current update, then write their
+/// checkpoint and summary.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    stop
+}
+
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<(), Failure> {
     hire_core::registry::validate()?;
@@ -95,20 +104,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         Command::List(a) => cmd_list::run(a),
         Command::Spec(a) => cmd_spec::run(a),
         Command::Env(a) => cmd_env::run(a),
-        Command::Run(a) => {
-            let stop = Arc::new(AtomicBool::new(false));
-            let flag = stop.clone();
-            // Ctrl-C ends the current update, then the checkpoint and summary are written.
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-            cmd_run::run(a, stop)
-        }
+        Command::Run(a) => cmd_run::run(a, interrupt_flag()),
         Command::Eval(a) => cmd_eval::run(a),
-        Command::Bench(a) => {
-            let stop = Arc::new(AtomicBool::new(false));
-            let flag = stop.clone();
-            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-            cmd_bench::run(a, stop)
-        }
+        Command::Bench(a) => cmd_bench::run(a, interrupt_flag()),
         Command::Sweep(a) => cmd_study::sweep(a),
         Command::Report(a) => cmd_study::report(a),
     }
