@@ -115,6 +115,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
 /// Entry point: parse `std::env::args`, run, print errors as one line on stderr.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    hire_ppo::keep_freed_memory();
     // candle sizes its thread pool from RAYON_NUM_THREADS on first use: set it before any work.
     let threads = match &cli.command {
         Command::Run(a) => a.threads,

@@ -14,11 +14,14 @@
 //! ([`ConvImpl::Im2col`], fast backward for small kernels) or as candle's conv2d in NCHW
 //! ([`ConvImpl::Candle`]); both give the same outputs for the same weights.
 
+use std::sync::Arc;
+
 use candle_core::{Module, Result as CResult, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::init::Init;
 use crate::layers::{Builder, Conv2d, Linear};
+use crate::tape::{self, Act, Pool, Tape};
 use hire_core::{Error, ObsSpace, Result};
 
 /// Which encoder network.
@@ -154,16 +157,11 @@ impl EncoderOptions {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-enum Act {
-    Relu,
-    Elu,
-}
-
 fn act(x: &Tensor, a: Act) -> CResult<Tensor> {
     match a {
         Act::Relu => x.relu(),
         Act::Elu => x.elu(1.0),
+        Act::Identity => Ok(x.clone()),
     }
 }
 
@@ -219,6 +217,8 @@ pub struct Encoder {
     fc: Linear,
     /// Flattened body output size.
     flat: usize,
+    /// The same network as [`tape`] layers (plain im2col stacks and MLPs), with its buffer pool.
+    plain: Option<(Vec<tape::Layer>, Arc<Pool>)>,
 }
 
 impl Encoder {
@@ -295,7 +295,32 @@ impl Encoder {
         } else {
             (None, b.linear("fc", flat, opts.latent, init)?)
         };
-        Ok(Self { opts, body, hidden, fc, flat })
+        let plain = plain_layers(&body, &hidden, &fc, shape, &opts).map(|l| (l, Arc::default()));
+        Ok(Self { opts, body, hidden, fc, flat, plain })
+    }
+
+    /// The written-out layers when `x` can take the [`tape`] path (CPU, f32).
+    fn plain_for(&self, x: &Tensor) -> Option<&(Vec<tape::Layer>, Arc<Pool>)> {
+        let ok = x.device().is_cpu() && x.dtype() == candle_core::DType::F32;
+        self.plain.as_ref().filter(|_| ok)
+    }
+
+    /// Encode for training: the output and, on the fast CPU path, the [`Tape`] to call after
+    /// `loss.backward()` (see [`tape`]); elsewhere the output is part of candle's graph and the
+    /// tape is `None`. Either way gradients end up in the same `GradStore`.
+    pub fn forward_tape(&self, x: &Tensor) -> CResult<(Tensor, Option<Tape>)> {
+        match self.plain_for(x) {
+            Some((layers, pool)) => tape::forward_tape(layers, pool, &x.contiguous()?).map(|(y, t)| (y, Some(t))),
+            None => Ok((self.forward(x)?, None)),
+        }
+    }
+
+    /// Encode without gradients (acting, scoring): the fast CPU path where there is one.
+    pub fn infer(&self, x: &Tensor) -> CResult<Tensor> {
+        match self.plain_for(x) {
+            Some((layers, pool)) => tape::infer(layers, pool, &x.contiguous()?),
+            None => self.forward(x)?.detach().contiguous(),
+        }
     }
 
     /// Output size.
@@ -358,6 +383,42 @@ impl Encoder {
             _ => self.fc.forward(&feats)?.relu(),
         }
     }
+}
+
+/// The encoder as plain [`tape`] layers: im2col conv stacks (NHWC, flattened in NHWC order, as
+/// [`Encoder::forward`] does) and MLPs. `None` for IMPALA and for candle-conv encoders.
+fn plain_layers(
+    body: &Body,
+    hidden: &Option<Linear>,
+    fc: &Linear,
+    shape: &[usize],
+    opts: &EncoderOptions,
+) -> Option<Vec<tape::Layer>> {
+    let dense =
+        |l: &Linear, act| Some(tape::Layer { geo: None, weight: l.weight().clone(), bias: l.bias()?.clone(), act });
+    let mut layers = Vec::new();
+    match body {
+        Body::Convs(convs, a) if opts.conv_impl == ConvImpl::Im2col => {
+            let &[mut h, mut w, mut c] = shape else { return None };
+            for conv in convs {
+                let g = conv.geometry(h, w, c).ok()?;
+                layers.push(tape::Layer {
+                    geo: Some(g),
+                    weight: conv.weight.clone(),
+                    bias: conv.bias.clone(),
+                    act: *a,
+                });
+                (h, w, c) = (g.ho, g.wo, conv.out);
+            }
+            layers.push(dense(fc, Act::Relu)?);
+        }
+        Body::None => {
+            layers.push(dense(hidden.as_ref()?, Act::Relu)?);
+            layers.push(dense(fc, Act::Identity)?);
+        }
+        _ => return None,
+    }
+    Some(layers)
 }
 
 /// NHWC input to the layout `imp` computes in.

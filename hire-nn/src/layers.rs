@@ -210,7 +210,7 @@ impl Conv2d {
         y.reshape((b, g.ho, g.wo, self.out))
     }
 
-    fn geometry(&self, h: usize, w: usize, c: usize) -> CResult<crate::im2col::Geometry> {
+    pub(crate) fn geometry(&self, h: usize, w: usize, c: usize) -> CResult<crate::im2col::Geometry> {
         if c != self.inp {
             candle_core::bail!("conv expects {} input channels, got {c}", self.inp);
         }

@@ -9,6 +9,8 @@
 //!   `VarMap::save`/`load` round-trips through safetensors,
 //! - observation encoders for every preset ([`encoder`]), with the MiniGrid convolutions written
 //!   as im2col + matmul (candle's conv2d backward is the CPU bottleneck),
+//! - [`tape`]: the plain encoders' forward and backward written out on CPU (candle's graph costs
+//!   as much as the arithmetic for these small networks), with candle's graph as the oracle,
 //! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping.
 //!
 //! # Threads
@@ -21,12 +23,39 @@ pub mod init;
 pub mod layers;
 pub mod obs;
 pub mod optim;
+pub mod tape;
 
 pub use encoder::{Encoder, EncoderKind};
 pub use init::Init;
 pub use layers::{Builder, Conv2d, Linear};
 pub use obs::obs_to_tensor;
 pub use optim::{Adam, AdamConfig, clip_grad_norm, sorted_vars};
+pub use tape::Tape;
+
+/// Ask the C allocator to keep freed memory for reuse (call once, at the start of a program).
+///
+/// Why: glibc serves blocks over its mmap threshold with fresh mappings and trims the heap top
+/// when it is freed, so each minibatch's multi-megabyte tensors come back as new pages that the
+/// kernel must fault in and zero (5-10% of a PPO update here). This raises the mmap threshold to
+/// its 32 MiB maximum and the trim threshold to 1 GiB; the cost is that up to that much freed
+/// memory stays with the process. A no-op off glibc.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[allow(unsafe_code)]
+    {
+        // glibc's <malloc.h>: int mallopt(int param, int value).
+        unsafe extern "C" {
+            fn mallopt(param: i32, value: i32) -> i32;
+        }
+        const M_TRIM_THRESHOLD: i32 = -1;
+        const M_MMAP_THRESHOLD: i32 = -3;
+        // SAFETY: mallopt only changes allocator tuning; both values are in glibc's valid ranges.
+        unsafe {
+            mallopt(M_MMAP_THRESHOLD, 32 << 20);
+            mallopt(M_TRIM_THRESHOLD, 1 << 30);
+        }
+    }
+}
 
 /// The candle device for a hire device.
 ///

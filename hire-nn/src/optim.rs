@@ -198,7 +198,18 @@ impl Adam {
     /// Backpropagate `loss`, clip the global gradient norm to `max_grad_norm` (if given) and
     /// step. Returns the gradient norm before clipping.
     pub fn backward_step(&mut self, loss: &Tensor, max_grad_norm: Option<f64>) -> Result<f32> {
-        let mut grads = loss.backward().hire()?;
+        self.backward_step_with(loss, None, max_grad_norm)
+    }
+
+    /// As [`backward_step`](Self::backward_step), with the gradients of an encoder that ran on
+    /// the [`crate::tape`] path (its tape is replayed after candle's backward).
+    pub fn backward_step_with(
+        &mut self,
+        loss: &Tensor,
+        tapes: impl IntoIterator<Item = crate::Tape>,
+        max_grad_norm: Option<f64>,
+    ) -> Result<f32> {
+        let mut grads = crate::tape::backward(loss, tapes).hire()?;
         let norm = match max_grad_norm {
             Some(max) => clip_grad_norm(&mut grads, &self.vars, max)?,
             None => grad_norm(&grads, &self.vars)?,

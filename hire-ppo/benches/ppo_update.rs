@@ -13,6 +13,7 @@ use hire_ppo::loss::{LossCoefs, LossInput, ppo_loss};
 use hire_ppo::rng::Pcg32;
 
 fn bench(c: &mut Criterion) {
+    hire_nn::keep_freed_memory();
     let dev = Device::Cpu;
     // (name, encoder, obs space, minibatch of its preset, envs of its preset)
     let cases = [
@@ -39,22 +40,32 @@ fn bench(c: &mut Criterion) {
         let coefs = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
         let mut g = c.benchmark_group(name);
         g.sample_size(10);
-        g.bench_function(format!("update_{m}"), |b| {
-            b.iter(|| {
-                let (logits, values) = agent.forward(&x).unwrap();
-                let input = LossInput {
-                    logits: &logits,
-                    values: &values,
-                    actions: &actions,
-                    old_logp: &old_logp,
-                    advantages: &adv,
-                    returns: &ret,
-                    old_values: &oldv,
-                };
-                let (loss, _) = ppo_loss(&input, &coefs).unwrap();
-                opt.backward_step(&loss, Some(0.5)).unwrap()
-            })
-        });
+        // The fast path (written-out encoder backward where there is one) and, beside it, the
+        // whole update through candle's graph: their ratio is the fast path's gain.
+        for graph in [false, true] {
+            let id = if graph { format!("update_{m}_candle_graph") } else { format!("update_{m}") };
+            g.bench_function(id, |b| {
+                b.iter(|| {
+                    let (logits, values, tape) = if graph {
+                        let (l, v) = agent.forward_graph(&x).unwrap();
+                        (l, v, None)
+                    } else {
+                        agent.forward_train(&x).unwrap()
+                    };
+                    let input = LossInput {
+                        logits: &logits,
+                        values: &values,
+                        actions: &actions,
+                        old_logp: &old_logp,
+                        advantages: &adv,
+                        returns: &ret,
+                        old_values: &oldv,
+                    };
+                    let (loss, _) = ppo_loss(&input, &coefs).unwrap();
+                    opt.backward_step_with(&loss, tape, Some(0.5)).unwrap()
+                })
+            });
+        }
         g.bench_function(format!("inference_{envs}"), |b| b.iter(|| agent.act_host(&xi).unwrap()));
         g.finish();
     }

@@ -10,6 +10,7 @@ use hire_ppo::loss::{LossCoefs, LossInput, ppo_loss};
 use hire_ppo::rng::Pcg32;
 
 fn main() {
+    hire_nn::keep_freed_memory();
     let dev = Device::Cpu;
     let m = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1024usize);
     let agent =
@@ -23,11 +24,12 @@ fn main() {
     let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
     let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
     let c = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
-    let reps = 5;
+    let reps = 20;
+    let mut best = f64::MAX;
     let (mut tf, mut tl, mut tb, mut ts) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..reps + 1 {
         let t0 = Instant::now();
-        let (logits, values) = agent.forward(&x).unwrap();
+        let (logits, values, tape) = agent.forward_train(&x).unwrap();
         let t1 = Instant::now();
         let input = LossInput {
             logits: &logits,
@@ -40,12 +42,13 @@ fn main() {
         };
         let (loss, _) = ppo_loss(&input, &c).unwrap();
         let t2 = Instant::now();
-        let mut grads = loss.backward().unwrap();
+        let mut grads = hire_nn::tape::backward(&loss, tape).unwrap();
         let t3 = Instant::now();
         hire_nn::clip_grad_norm(&mut grads, opt.vars(), 0.5).unwrap();
         opt.step(&grads).unwrap();
         let t4 = Instant::now();
         if i > 0 {
+            best = best.min((t4 - t0).as_secs_f64());
             tf += (t1 - t0).as_secs_f64();
             tl += (t2 - t1).as_secs_f64();
             tb += (t3 - t2).as_secs_f64();
@@ -54,11 +57,12 @@ fn main() {
     }
     let ms = |x: f64| x * 1e3 / reps as f64;
     println!(
-        "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms, clip+adam {:.1} ms, total {:.1} ms",
+        "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms, clip+adam {:.1} ms, total {:.1} ms (best {:.1} ms)",
         ms(tf),
         ms(tl),
         ms(tb),
         ms(ts),
-        ms(tf + tl + tb + ts)
+        ms(tf + tl + tb + ts),
+        best * 1e3
     );
 }

@@ -7,7 +7,7 @@ use candle_nn::VarMap;
 use crate::rng::Pcg32;
 use hire_core::{ObsRef, ObsSpace, Result};
 use hire_nn::encoder::EncoderOptions;
-use hire_nn::{Builder, Encoder, EncoderKind, HireResultExt, Init, Linear};
+use hire_nn::{Builder, Encoder, EncoderKind, HireResultExt, Init, Linear, Tape};
 
 /// Encoder + heads, with its variables in `varmap` (names `encoder.*`, `policy.*`, `value.*`).
 pub struct Agent {
@@ -84,9 +84,25 @@ impl Agent {
         self.obs_scale
     }
 
-    /// `(logits (B, A), values (B, heads))`.
+    /// `(logits (B, A), values (B, heads))`, without gradients (acting).
     pub fn forward(&self, x: &Tensor) -> CResult<(Tensor, Tensor)> {
-        let h = self.encoder.forward(x)?;
+        self.heads_of(self.encoder.infer(x)?)
+    }
+
+    /// `(logits, values)` for training, with the encoder's [`Tape`] when it ran on the fast CPU
+    /// path: pass it to [`hire_nn::Adam::backward_step_with`].
+    pub fn forward_train(&self, x: &Tensor) -> CResult<(Tensor, Tensor, Option<Tape>)> {
+        let (h, tape) = self.encoder.forward_tape(x)?;
+        let (logits, values) = self.heads_of(h)?;
+        Ok((logits, values, tape))
+    }
+
+    /// The candle graph of the same network, end to end (the oracle for the fast path).
+    pub fn forward_graph(&self, x: &Tensor) -> CResult<(Tensor, Tensor)> {
+        self.heads_of(self.encoder.forward(x)?)
+    }
+
+    fn heads_of(&self, h: Tensor) -> CResult<(Tensor, Tensor)> {
         // The MLP encoder ends in a Linear; the heads want a non-linear trunk.
         let h = if self.encoder.kind() == EncoderKind::Mlp { h.relu()? } else { h };
         Ok((self.policy.forward(&h)?, self.value.forward(&h)?))

@@ -37,6 +37,7 @@ pub mod rng;
 pub mod trainer;
 
 pub use config::{Phase, PpoConfig, RewardMode};
+pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use trainer::Trainer;
 

@@ -511,7 +511,7 @@ impl Trainer {
                 let adv = Tensor::from_vec(adv, m, &dev).hire()?;
                 let ret = Tensor::from_vec(gather_h(returns), (m, heads), &dev).hire()?;
                 let old_v = Tensor::from_vec(gather_h(&self.values), (m, heads), &dev).hire()?;
-                let (logits, values) = self.agent.forward(&x).hire()?;
+                let (logits, values, tape) = self.agent.forward_train(&x).hire()?;
                 let input = LossInput {
                     logits: &logits,
                     values: &values,
@@ -525,7 +525,7 @@ impl Trainer {
                 if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
                     return Err(Error::NonFinite("PPO loss".into()));
                 }
-                let gn = self.opt.backward_step(&loss, Some(self.cfg.max_grad_norm))?;
+                let gn = self.opt.backward_step_with(&loss, tape, Some(self.cfg.max_grad_norm))?;
                 sum.policy_loss += s.policy_loss;
                 sum.value_loss += s.value_loss;
                 sum.entropy += s.entropy;

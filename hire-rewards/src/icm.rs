@@ -184,7 +184,7 @@ impl IntrinsicReward for Icm {
             for (idx, mask) in &batches {
                 let b = idx.len();
                 let rows: Vec<u32> = idx.iter().copied().chain(idx.iter().map(|&k| next_idx[k as usize])).collect();
-                let e = self.enc.forward(&gather_input(&x, &rows, &self.space, &self.dev)?).map_err(be)?;
+                let (e, tape) = self.enc.forward_tape(&gather_input(&x, &rows, &self.space, &self.dev)?).map_err(be)?;
                 let (et, en) = (e.narrow(0, 0, b).map_err(be)?, e.narrow(0, b, b).map_err(be)?);
                 let acts: Vec<u32> = idx.iter().map(|&k| r.actions[k as usize]).collect();
                 let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).map_err(be)?).map_err(be)?;
@@ -192,7 +192,7 @@ impl IntrinsicReward for Icm {
                 let a = one_hot(&acts, self.actions, &self.dev)?;
                 let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).map_err(be)?).map_err(be)?;
                 let fwd = masked_mean(&mse(&pred, &en.detach())?, mask, &self.dev)?;
-                self.nets.step(&(&inv + &fwd).map_err(be)?)?;
+                self.nets.step(&(&inv + &fwd).map_err(be)?, tape)?;
                 inv_sum += inv.to_scalar::<f32>().map_err(be)?;
                 fwd_sum += fwd.to_scalar::<f32>().map_err(be)?;
                 acc_sum += accuracy(&logits, &acts)?;

@@ -10,7 +10,7 @@ use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::VarMap;
 use hire_core::{Error, ObsSpace, Result};
 use hire_nn::encoder::EncoderOptions;
-use hire_nn::{Adam, AdamConfig, Builder, Encoder, EncoderKind, Init, Linear};
+use hire_nn::{Adam, AdamConfig, Builder, Encoder, EncoderKind, Init, Linear, Tape};
 
 use crate::common::be;
 
@@ -31,7 +31,7 @@ impl Mlp {
     }
 
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
-        self.l2.forward(&self.l1.forward(x)?.relu()?)
+        self.l2.forward(&self.l1.forward_relu(x)?)
     }
 }
 
@@ -72,7 +72,7 @@ pub fn encode_all(enc: &Encoder, x: &[f32], space: &ObsSpace, dev: &Device) -> R
     for start in (0..rows).step_by(ENCODE_CHUNK) {
         let n = ENCODE_CHUNK.min(rows - start);
         let t = input(x[start * len..(start + n) * len].to_vec(), n, space, dev)?;
-        parts.push(enc.forward(&t).and_then(|y| y.detach().contiguous()).map_err(be)?);
+        parts.push(enc.infer(&t).map_err(be)?);
     }
     match parts.len() {
         0 => Tensor::zeros((0, enc.latent()), DType::F32, dev).map_err(be),
@@ -134,9 +134,10 @@ impl Trained {
         Ok(Self { varmap, adam })
     }
 
-    /// Backpropagate and step (no gradient clipping, as the library).
-    pub fn step(&mut self, loss: &Tensor) -> Result<()> {
-        let grads = loss.backward().map_err(be)?;
+    /// Backpropagate (through candle's graph, then the encoder's [`Tape`] if it has one) and
+    /// step (no gradient clipping, as the library).
+    pub fn step(&mut self, loss: &Tensor, tape: Option<Tape>) -> Result<()> {
+        let grads = hire_nn::tape::backward(loss, tape).map_err(be)?;
         self.adam.step(&grads)
     }
 
@@ -209,12 +210,12 @@ impl InverseDynamics {
         for (idx, mask) in batches {
             let b = idx.len();
             let rows: Vec<u32> = idx.iter().copied().chain(idx.iter().map(|&k| next_idx[k as usize])).collect();
-            let e = self.enc.forward(&gather_input(x, &rows, &self.space, &self.dev)?).map_err(be)?;
+            let (e, tape) = self.enc.forward_tape(&gather_input(x, &rows, &self.space, &self.dev)?).map_err(be)?;
             let (et, en) = (e.narrow(0, 0, b).map_err(be)?, e.narrow(0, b, b).map_err(be)?);
             let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).map_err(be)?).map_err(be)?;
             let acts: Vec<u32> = idx.iter().map(|&k| actions[k as usize]).collect();
             let loss = masked_mean(&cross_entropy(&logits, &acts, &self.dev)?, mask, &self.dev)?;
-            self.nets.step(&loss)?;
+            self.nets.step(&loss, tape)?;
             loss_sum += loss.to_scalar::<f32>().map_err(be)?;
             acc_sum += accuracy(&logits, &acts)?;
         }

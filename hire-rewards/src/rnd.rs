@@ -189,9 +189,9 @@ impl IntrinsicReward for Rnd {
                 let inp = gather_input(&cache.x, idx, &self.space, &self.dev)?;
                 let ix = Tensor::from_slice(idx, idx.len(), &self.dev).map_err(be)?;
                 let tgt = cache.target.index_select(&ix, 0).map_err(be)?;
-                let pred = self.predictor.forward(&inp).map_err(be)?;
+                let (pred, tape) = self.predictor.forward_tape(&inp).map_err(be)?;
                 let loss = masked_mean(&mse(&pred, &tgt)?, mask, &self.dev)?;
-                self.nets.step(&loss)?;
+                self.nets.step(&loss, tape)?;
                 loss_sum += loss.to_scalar::<f32>().map_err(be)?;
                 nb += 1;
             }

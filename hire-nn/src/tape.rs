@@ -1,0 +1,562 @@
+//! Hand-written forward and backward passes for the plain encoders (im2col conv stacks and MLPs)
+//! on CPU in f32, outside candle's autograd.
+//!
+//! Why: for these small networks candle's graph costs as much as the arithmetic. Every gradient
+//! is accumulated into a freshly zeroed tensor, every op allocates its output (page faults on
+//! each minibatch), and activations, bias adds and reductions are separate passes. Here a layer is
+//! one GEMM (the `gemm` crate, as candle uses) plus one fused bias+activation pass, buffers come
+//! from a pool that the encoder keeps between calls, and the backward pass is written out:
+//!
+//! ```text
+//! y = act(P W^T + b)         P: im2col patches of the input (a conv) or the input itself
+//! G = dL/dy * act'(y)        act' from the output: ReLU 1[y>0], ELU 1 or y + 1
+//! dW = G^T P,  db = sum_rows G,  dP = G W,  dx = col2im(dP)
+//! ```
+//!
+//! The encoder's output is handed to candle as a fresh [`Var`], so the heads and losses stay
+//! ordinary candle code; after `loss.backward()`, [`Tape::backward`] reads that Var's gradient and
+//! adds the encoder's weight gradients to the same [`GradStore`]. The candle graph of the same
+//! encoder ([`crate::Encoder::forward`]) is the oracle in the tests.
+
+use std::sync::{Arc, Mutex};
+
+use candle_core::backprop::GradStore;
+use candle_core::{CpuStorage, Result, Storage, Tensor, Var, bail};
+
+use crate::im2col::Geometry;
+
+/// Activation after a layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Act {
+    Relu,
+    /// ELU with alpha 1.
+    Elu,
+    Identity,
+}
+
+/// One layer of a plain stack: a convolution (`geo` set, weight `(O, C, k, k)`) or a dense layer
+/// (weight `(O, I)`), each with bias `(O)`.
+#[derive(Debug, Clone)]
+pub(crate) struct Layer {
+    pub geo: Option<Geometry>,
+    pub weight: Tensor,
+    pub bias: Tensor,
+    pub act: Act,
+}
+
+impl Layer {
+    fn out(&self) -> usize {
+        self.bias.elem_count()
+    }
+
+    /// Columns of the layer's input rows (patch length or input width).
+    fn k(&self) -> usize {
+        self.weight.elem_count() / self.out().max(1)
+    }
+}
+
+/// Reusable f32 buffers. Stale contents are fine for every use but the two that add into or skip
+/// parts of a buffer (zero-padded patches, col2im), which clear it first.
+#[derive(Default)]
+pub(crate) struct Pool(Mutex<Vec<Vec<f32>>>);
+
+impl std::fmt::Debug for Pool {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Pool")
+    }
+}
+
+impl Pool {
+    /// A buffer of length `n`: the smallest pooled one that fits, else a new one.
+    fn take(&self, n: usize) -> Vec<f32> {
+        let mut bufs = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let best = bufs.iter().enumerate().filter(|(_, b)| b.capacity() >= n).min_by_key(|(_, b)| b.capacity());
+        let mut v = match best {
+            Some((i, _)) => bufs.swap_remove(i),
+            None => Vec::new(),
+        };
+        v.resize(n, 0.0);
+        v
+    }
+
+    fn put(&self, v: Vec<f32>) {
+        if v.capacity() > 0 {
+            self.0.lock().unwrap_or_else(|e| e.into_inner()).push(v);
+        }
+    }
+}
+
+/// Run `f` on the contiguous f32 contents of a CPU tensor.
+fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    let (s, l) = t.storage_and_layout();
+    let Some((start, end)) = l.contiguous_offsets() else { bail!("tape: tensor must be contiguous") };
+    match &*s {
+        Storage::Cpu(CpuStorage::F32(v)) => Ok(f(&v[start..end])),
+        _ => bail!("tape: only CPU f32 tensors are supported"),
+    }
+}
+
+fn parallelism() -> gemm::Parallelism {
+    match candle_core::utils::get_num_threads() {
+        0 | 1 => gemm::Parallelism::None,
+        n => gemm::Parallelism::Rayon(n),
+    }
+}
+
+/// A strided read-only matrix operand: element `(i, j)` is `data[i * rs + j * cs]`.
+#[derive(Clone, Copy)]
+struct Mat<'a> {
+    data: &'a [f32],
+    rs: usize,
+    cs: usize,
+}
+
+impl<'a> Mat<'a> {
+    fn rows(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: cols, cs: 1 }
+    }
+
+    /// The transpose of a row-major matrix with `cols` columns.
+    fn t(data: &'a [f32], cols: usize) -> Self {
+        Self { data, rs: 1, cs: cols }
+    }
+
+    fn fits(&self, r: usize, c: usize) -> bool {
+        r == 0 || c == 0 || (r - 1) * self.rs + (c - 1) * self.cs < self.data.len()
+    }
+}
+
+/// `dst (m x n, row-major) = a (m x k) @ b (k x n)`.
+// The one unsafe call: gemm takes raw strided pointers (the bounds are checked first).
+#[allow(unsafe_code)]
+fn matmul(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
+    assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        dst[..m * n].fill(0.0);
+        return;
+    }
+    // SAFETY: every index gemm touches is inside the slices (checked above); dst is not read.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.data.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.data.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism(),
+        )
+    }
+}
+
+/// Conv weight `(O, C, k, k)` as `(O, k * k * C)` in patch-column order `(dy, dx, c)`.
+fn conv_weight_rows(w: &[f32], o: usize, c: usize, k: usize, dst: &mut [f32]) {
+    for oi in 0..o {
+        for ci in 0..c {
+            for dy in 0..k {
+                for dx in 0..k {
+                    dst[oi * k * k * c + (dy * k + dx) * c + ci] = w[((oi * c + ci) * k + dy) * k + dx];
+                }
+            }
+        }
+    }
+}
+
+/// The inverse of [`conv_weight_rows`].
+fn conv_weight_unrows(rows: &[f32], o: usize, c: usize, k: usize) -> Vec<f32> {
+    let mut w = vec![0f32; rows.len()];
+    for oi in 0..o {
+        for ci in 0..c {
+            for dy in 0..k {
+                for dx in 0..k {
+                    w[((oi * c + ci) * k + dy) * k + dx] = rows[oi * k * k * c + (dy * k + dx) * c + ci];
+                }
+            }
+        }
+    }
+    w
+}
+
+fn bias_act(y: &mut [f32], bias: &[f32], act: Act) {
+    for row in y.chunks_exact_mut(bias.len()) {
+        match act {
+            Act::Relu => row.iter_mut().zip(bias).for_each(|(v, b)| *v = (*v + b).max(0.0)),
+            // exp(x) - 1 as candle computes it, so both paths agree to rounding.
+            Act::Elu => row.iter_mut().zip(bias).for_each(|(v, b)| {
+                let x = *v + b;
+                *v = if x >= 0.0 { x } else { x.exp() - 1.0 };
+            }),
+            Act::Identity => row.iter_mut().zip(bias).for_each(|(v, b)| *v += b),
+        }
+    }
+}
+
+/// `g *= act'(y)` (the derivative taken from the output `y`), returning the column sums of the
+/// result (the bias gradient) from the same pass.
+fn act_backward(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32> {
+    let mut db = vec![0f32; cols];
+    for (gr, yr) in g.chunks_exact_mut(cols).zip(y.chunks_exact(cols)) {
+        for ((g, &y), d) in gr.iter_mut().zip(yr).zip(db.iter_mut()) {
+            *g = match act {
+                Act::Relu if y <= 0.0 => 0.0,
+                Act::Elu if y < 0.0 => *g * (y + 1.0),
+                _ => *g,
+            };
+            *d += *g;
+        }
+    }
+    db
+}
+
+/// Visit every `(patch row offset, input offset, len)` run of contiguous values of the bias-free
+/// im2col of `batch` NHWC images: a whole kernel row (`k * C` values) when it lies inside the
+/// image, else one pixel (`C`) at a time.
+fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, usize, usize)) {
+    let (rl, kc) = (g.k * g.k * g.c, g.k * g.c);
+    for b in 0..batch {
+        for oy in 0..g.ho {
+            for ox in 0..g.wo {
+                let row = ((b * g.ho + oy) * g.wo + ox) * rl;
+                let x0 = (ox * g.stride) as isize - g.pad as isize;
+                let inside = x0 >= 0 && x0 as usize + g.k <= g.w;
+                for dy in 0..g.k {
+                    let iy = (oy * g.stride + dy) as isize - g.pad as isize;
+                    if iy < 0 || iy >= g.h as isize {
+                        continue;
+                    }
+                    let line = (b * g.h + iy as usize) * g.w;
+                    if inside {
+                        f(row + dy * kc, (line + x0 as usize) * g.c, kc);
+                        continue;
+                    }
+                    for dx in 0..g.k {
+                        let ix = x0 + dx as isize;
+                        if ix >= 0 && ix < g.w as isize {
+                            f(row + dy * kc + dx * g.c, (line + ix as usize) * g.c, g.c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst`.
+fn gather_patches(g: &Geometry, batch: usize, x: &[f32], dst: &mut [f32]) {
+    if g.pad > 0 {
+        dst.fill(0.0);
+    }
+    for_each_run(g, batch, |d, s, n| dst[d..d + n].copy_from_slice(&x[s..s + n]));
+}
+
+/// Scatter-add patch-row gradients back onto the NHWC input gradient `dst` (cleared first).
+fn scatter_patches(g: &Geometry, batch: usize, cols: &[f32], dst: &mut [f32]) {
+    dst.fill(0.0);
+    for_each_run(g, batch, |s, d, n| dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v));
+}
+
+/// What one layer keeps for the backward pass.
+struct Saved {
+    /// The layer's input rows when they are not the previous output (patches, or the network input).
+    rows: Option<Vec<f32>>,
+    /// Post-activation output (`None` for the last layer: it lives in the output Var).
+    out: Option<Vec<f32>>,
+    /// Conv weight in patch-row order.
+    wrows: Option<Vec<f32>>,
+    /// Rows of this layer's GEMM.
+    r: usize,
+}
+
+/// Forward pass of `layers` over `batch` inputs `x`; returns the output `(batch, O_last)` values
+/// and, when `keep`, everything the backward pass needs.
+fn forward(layers: &[Layer], pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> Result<(Vec<f32>, Vec<Saved>)> {
+    let mut saved: Vec<Saved> = Vec::with_capacity(layers.len());
+    // The current activation: the network input (borrowed) or the previous layer's output.
+    let mut cur: Option<Vec<f32>> = None;
+    let last = layers.len() - 1;
+    for (i, l) in layers.iter().enumerate() {
+        let (o, k) = (l.out(), l.k());
+        // A conv's input rows are the patches of the current activation; a dense layer's are
+        // the activation itself.
+        let (r, mut rows_buf, wrows) = match l.geo {
+            Some(g) => {
+                let r = batch * g.ho * g.wo;
+                let mut p = pool.take(r * k);
+                match &cur {
+                    Some(v) => gather_patches(&g, batch, v, &mut p),
+                    None => with_f32(x, |v| gather_patches(&g, batch, v, &mut p))?,
+                }
+                let mut wr = pool.take(o * k);
+                with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
+                (r, Some(p), Some(wr))
+            }
+            None => (batch, None, None),
+        };
+        // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
+        let mut y = if i == last { vec![0f32; r * o] } else { pool.take(r * o) };
+        let gemm = |a: &[f32], y: &mut [f32]| -> Result<()> {
+            match &wrows {
+                Some(wr) => matmul(y, r, o, k, Mat::rows(a, k), Mat::t(wr, k)),
+                None => with_f32(&l.weight, |w| matmul(y, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
+            }
+            Ok(())
+        };
+        match (&rows_buf, &cur) {
+            (Some(p), _) => gemm(p, &mut y)?,
+            (None, Some(v)) => gemm(v, &mut y)?,
+            (None, None) => with_f32(x, |v| gemm(v, &mut y))??,
+        }
+        with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
+        // The previous activation is this layer's input: keep it (dense) or recycle it.
+        let prev = cur.replace(y);
+        if keep {
+            if let Some(s) = saved.last_mut() {
+                s.out = prev;
+            } else if l.geo.is_none() {
+                // A dense first layer reads the network input: copy it, the caller may drop x.
+                let mut v = pool.take(batch * k);
+                with_f32(x, |xs| v.copy_from_slice(&xs[..batch * k]))?;
+                rows_buf = Some(v);
+            }
+            saved.push(Saved { rows: rows_buf, out: None, wrows, r });
+        } else {
+            prev.into_iter().chain(rows_buf).chain(wrows).for_each(|b| pool.put(b));
+        }
+    }
+    Ok((cur.unwrap_or_default(), saved))
+}
+
+/// Check `x` against the first layer and return the batch size.
+fn batch_of(layers: &[Layer], x: &Tensor) -> Result<usize> {
+    let Some(first) = layers.first() else { bail!("tape: no layers") };
+    let dims = x.dims();
+    let per: usize = dims.iter().skip(1).product();
+    let want = match first.geo {
+        Some(g) => g.h * g.w * g.c,
+        None => first.k(),
+    };
+    if dims.is_empty() || per != want {
+        bail!("tape: input {dims:?} does not match the first layer ({want} values per row)");
+    }
+    Ok(dims[0])
+}
+
+/// Inference: the stack's output `(B, O)` without keeping anything for a backward pass.
+pub(crate) fn infer(layers: &[Layer], pool: &Arc<Pool>, x: &Tensor) -> Result<Tensor> {
+    let batch = batch_of(layers, x)?;
+    let (y, _) = forward(layers, pool, x, batch, false)?;
+    let o = layers[layers.len() - 1].out();
+    Tensor::from_vec(y, (batch, o), x.device())
+}
+
+/// Training forward: the output as a fresh [`Var`] (the root of candle's graph for what follows)
+/// and the [`Tape`] that backpropagates into the layers' weights.
+pub(crate) fn forward_tape(layers: &[Layer], pool: &Arc<Pool>, x: &Tensor) -> Result<(Tensor, Tape)> {
+    let batch = batch_of(layers, x)?;
+    let (y, saved) = forward(layers, pool, x, batch, true)?;
+    let o = layers[layers.len() - 1].out();
+    let out = Var::from_vec(y, (batch, o), x.device())?.into_inner();
+    Ok((out.clone(), Tape { layers: layers.to_vec(), saved, out, batch, pool: pool.clone() }))
+}
+
+/// The saved forward pass of an encoder; [`Tape::backward`] turns the output's gradient into the
+/// weight and bias gradients.
+pub struct Tape {
+    layers: Vec<Layer>,
+    saved: Vec<Saved>,
+    out: Tensor,
+    batch: usize,
+    pool: Arc<Pool>,
+}
+
+impl std::fmt::Debug for Tape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tape").field("layers", &self.layers.len()).field("batch", &self.batch).finish()
+    }
+}
+
+/// Add `g` to the gradient of `t` in `grads`.
+fn accumulate(grads: &mut GradStore, t: &Tensor, g: Tensor) -> Result<()> {
+    let g = match grads.get(t) {
+        Some(prev) => (prev + g)?,
+        None => g,
+    };
+    grads.insert(t, g);
+    Ok(())
+}
+
+impl Tape {
+    /// Backpropagate the gradient that `grads` holds for the encoder's output into the encoder's
+    /// weights (added to `grads`). No gradient for the output (the loss did not use it) is a no-op.
+    pub fn backward(self, grads: &mut GradStore) -> Result<()> {
+        let Some(gout) = grads.remove(&self.out) else {
+            self.recycle();
+            return Ok(());
+        };
+        let last = self.layers.len() - 1;
+        let mut g = self.pool.take(self.batch * self.layers[last].out());
+        with_f32(&gout.contiguous()?, |v| g.copy_from_slice(v))?;
+        drop(gout);
+        let dev = self.out.device().clone();
+        for i in (0..self.layers.len()).rev() {
+            let (l, s) = (&self.layers[i], &self.saved[i]);
+            let (o, k, r) = (l.out(), l.k(), s.r);
+            let db = match &s.out {
+                Some(y) => act_backward(&mut g, y, l.act, o),
+                None => with_f32(&self.out, |y| act_backward(&mut g, y, l.act, o))?,
+            };
+            // This layer's input rows: its own (patches / network input) or the previous output.
+            let rows: &[f32] = match (&s.rows, i) {
+                (Some(p), _) => p,
+                (None, 0) => bail!("tape: first layer input missing"),
+                (None, _) => match &self.saved[i - 1].out {
+                    Some(y) => y,
+                    None => bail!("tape: layer {i} input missing"),
+                },
+            };
+            let mut dw = vec![0f32; o * k];
+            matmul(&mut dw, o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
+            if i > 0 {
+                let mut dp = self.pool.take(r * k);
+                match &s.wrows {
+                    Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(wr, k)),
+                    None => with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(w, k)))?,
+                }
+                let next = match l.geo {
+                    Some(geo) => {
+                        let mut dx = self.pool.take(self.batch * geo.h * geo.w * geo.c);
+                        scatter_patches(&geo, self.batch, &dp, &mut dx);
+                        self.pool.put(dp);
+                        dx
+                    }
+                    None => dp,
+                };
+                self.pool.put(std::mem::replace(&mut g, next));
+            }
+            let dw = match l.geo {
+                Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
+                None => dw,
+            };
+            accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), &dev)?)?;
+            accumulate(grads, &l.bias, Tensor::from_vec(db, o, &dev)?)?;
+        }
+        self.pool.put(g);
+        self.recycle();
+        Ok(())
+    }
+
+    fn recycle(self) {
+        for s in self.saved {
+            s.rows.into_iter().chain(s.out).chain(s.wrows).for_each(|b| self.pool.put(b));
+        }
+    }
+}
+
+/// Backward through candle's graph from `loss`, then through each tape.
+pub fn backward(loss: &Tensor, tapes: impl IntoIterator<Item = Tape>) -> Result<GradStore> {
+    let mut grads = loss.backward()?;
+    for t in tapes {
+        t.backward(&mut grads)?;
+    }
+    Ok(grads)
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Tensor};
+    use candle_nn::VarMap;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    use crate::encoder::EncoderOptions;
+    use crate::{Builder, Encoder, EncoderKind, init, sorted_vars};
+
+    fn max_rel_diff(a: &Tensor, b: &Tensor) -> f32 {
+        let (a, b) =
+            (a.flatten_all().unwrap().to_vec1::<f32>().unwrap(), b.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+        assert_eq!(a.len(), b.len());
+        let scale = b.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-3);
+        a.iter().zip(&b).fold(0f32, |m, (x, y)| m.max((x - y).abs())) / scale
+    }
+
+    /// The written-out forward and backward equal candle's graph of the same encoder: outputs,
+    /// and the gradient of every weight under a loss that mixes the output with more candle ops.
+    #[test]
+    fn tape_matches_candle_graph_values_and_weight_grads() {
+        let dev = Device::Cpu;
+        let cases: [(EncoderKind, &[usize], usize); 3] = [
+            (EncoderKind::Minigrid, &[7, 7, 3], 64),
+            (EncoderKind::Espeholt, &[9, 11, 3], 16),
+            (EncoderKind::Mlp, &[10], 8),
+        ];
+        for (kind, shape, latent) in cases {
+            let vm = VarMap::new();
+            let mut rng = StdRng::seed_from_u64(5);
+            let enc = Encoder::new(
+                &mut Builder::new(&vm, &dev, &mut rng).pp("e"),
+                shape,
+                EncoderOptions::new(kind).latent(latent),
+            )
+            .unwrap();
+            let batch = 13;
+            let per: usize = shape.iter().product();
+            let mut dims = vec![batch];
+            dims.extend_from_slice(shape);
+            let x = Tensor::from_vec(init::uniform(batch, per, 2.0, &mut rng), dims, &dev).unwrap();
+            let coef = Tensor::from_vec(init::uniform(batch, latent, 1.0, &mut rng), (batch, latent), &dev).unwrap();
+            let loss = |y: &Tensor| (y * &coef).unwrap().tanh().unwrap().sum_all().unwrap();
+
+            let oracle = enc.forward(&x).unwrap();
+            let g_oracle = loss(&oracle).backward().unwrap();
+            // Twice: the second pass runs on recycled (stale) pool buffers.
+            for round in 0..2 {
+                let inferred = enc.infer(&x).unwrap();
+                assert!(max_rel_diff(&inferred, &oracle) < 1e-5, "{kind} round {round}: infer differs");
+                let (y, tape) = enc.forward_tape(&x).unwrap();
+                assert!(max_rel_diff(&y, &oracle) < 1e-5, "{kind} round {round}: forward differs");
+                let grads = super::backward(&loss(&y), tape).unwrap();
+                for (name, v) in sorted_vars(&vm) {
+                    let (a, b) = (grads.get(v.as_tensor()).unwrap(), g_oracle.get(v.as_tensor()).unwrap());
+                    assert_eq!(a.dims(), b.dims(), "{kind} {name}");
+                    let d = max_rel_diff(a, b);
+                    assert!(d < 1e-4, "{kind} round {round}: grad of {name} differs by {d}");
+                }
+            }
+        }
+    }
+
+    /// A loss that ignores the output leaves the weights without gradients (and does not fail).
+    #[test]
+    fn unused_output_gives_no_weight_gradients() {
+        let dev = Device::Cpu;
+        let vm = VarMap::new();
+        let mut rng = StdRng::seed_from_u64(1);
+        let enc = Encoder::new(
+            &mut Builder::new(&vm, &dev, &mut rng),
+            &[7, 7, 3],
+            EncoderOptions::new(EncoderKind::Minigrid),
+        )
+        .unwrap();
+        let x = Tensor::ones((2, 7, 7, 3), candle_core::DType::F32, &dev).unwrap();
+        let (_, tape) = enc.forward_tape(&x).unwrap();
+        let other = candle_core::Var::from_vec(vec![1f32, 2.0], 2, &dev).unwrap();
+        let grads = super::backward(&other.as_tensor().sqr().unwrap().sum_all().unwrap(), tape).unwrap();
+        assert!(sorted_vars(&vm).iter().all(|(_, v)| grads.get(v.as_tensor()).is_none()));
+        assert!(grads.get(other.as_tensor()).is_some());
+    }
+}
