@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::backprop::GradStore;
-use candle_core::{CpuStorage, DType, InplaceOp2, InplaceOp3, Layout, Tensor, Var};
+use candle_core::{CpuStorage, DType, InplaceOp1, InplaceOp2, InplaceOp3, Layout, Tensor, Var};
 use candle_nn::VarMap;
 
 use crate::HireResultExt;
@@ -26,19 +26,47 @@ pub fn sorted_vars(varmap: &VarMap) -> Vec<(String, Var)> {
 
 /// Global L2 norm of the gradients of `vars` (missing gradients count as zero).
 pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f32> {
-    let sq: Vec<Tensor> = vars
-        .iter()
-        .filter_map(|v| grads.get(v.as_tensor()))
-        .map(|g| g.sqr()?.sum_all())
-        .collect::<candle_core::Result<_>>()
-        .hire()?;
-    if sq.is_empty() {
-        return Ok(0.0);
+    let mut total = 0f64;
+    for g in vars.iter().filter_map(|v| grads.get(v.as_tensor())) {
+        total += match cpu_f32_sum_sq(g) {
+            Some(s) => s,
+            // Elsewhere: one reduction on the device per gradient.
+            None => g
+                .sqr()
+                .and_then(|x| x.sum_all())
+                .and_then(|x| x.to_dtype(DType::F64))
+                .hire()?
+                .to_scalar::<f64>()
+                .hire()?,
+        };
     }
-    // One stack + one host read instead of a read per variable.
-    let total =
-        Tensor::stack(&sq, 0).hire()?.sum_all().hire()?.to_dtype(DType::F32).hire()?.to_scalar::<f32>().hire()?;
-    Ok(total.sqrt())
+    Ok(total.sqrt() as f32)
+}
+
+/// `sum g^2` read straight from a contiguous CPU f32 tensor (no temporary), else `None`.
+fn cpu_f32_sum_sq(g: &Tensor) -> Option<f64> {
+    let (s, l) = g.storage_and_layout();
+    match (&*s, l.contiguous_offsets()) {
+        (candle_core::Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) => {
+            // f32 partial sums per chunk, f64 across chunks: fast and accurate enough for a norm.
+            Some(v[a..b].chunks(1024).map(|c| c.iter().map(|x| x * x).sum::<f32>() as f64).sum())
+        }
+        _ => None,
+    }
+}
+
+/// `g <- g * coef` in place (candle's scalar multiply, without a new tensor).
+struct Scale(f32);
+
+impl InplaceOp1 for Scale {
+    fn name(&self) -> &'static str {
+        "hire-scale"
+    }
+
+    fn cpu_fwd(&self, s: &mut CpuStorage, l: &Layout) -> candle_core::Result<()> {
+        f32_mut(s, l)?.iter_mut().for_each(|v| *v *= self.0);
+        Ok(())
+    }
 }
 
 /// torch's `clip_grad_norm_`: if the global norm exceeds `max_norm`, scale every gradient by
@@ -51,9 +79,16 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Res
     let coef = max_norm / (norm as f64 + 1e-6);
     if coef < 1.0 {
         for v in vars {
-            if let Some(g) = grads.remove(v.as_tensor()) {
-                grads.insert(v.as_tensor(), (g * coef).hire()?);
-            }
+            let Some(g) = grads.remove(v.as_tensor()) else { continue };
+            // In place only when no one else holds this gradient's storage.
+            let g = if g.device().is_cpu() && g.dtype() == DType::F32 && g.is_contiguous() {
+                let g = g.contiguous().hire()?;
+                g.inplace_op1(&Scale(coef as f32)).hire()?;
+                g
+            } else {
+                (g * coef).hire()?
+            };
+            grads.insert(v.as_tensor(), g);
         }
     }
     Ok(norm)

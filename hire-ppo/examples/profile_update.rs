@@ -1,5 +1,6 @@
 //! Times the pieces of one PPO minibatch step on the MiniGrid agent (optimisation work).
-//! `RAYON_NUM_THREADS=1 cargo run --release -p hire-ppo --example profile_update`
+//! `RAYON_NUM_THREADS=1 cargo run --release -p hire-ppo --example profile_update [minibatch] [network]`
+//! (network `minigrid` or `espeholt`); the last line is JSON for `scripts/bench-vs-torch.sh`.
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
@@ -13,9 +14,11 @@ fn main() {
     hire_nn::keep_freed_memory();
     let dev = Device::Cpu;
     let m = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1024usize);
+    let net = std::env::args().nth(2).unwrap_or_else(|| "minigrid".into());
+    let kind = EncoderKind::from_name(&net).unwrap();
+    // Latent 512 for both, as the torch script builds them.
     let agent =
-        Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, EncoderKind::Minigrid, 0, 1, 1.0, &dev, &mut Pcg32::new(0, 1))
-            .unwrap();
+        Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
     let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
     let x = agent.input_from_vec((0..m * 147).map(|i| (i % 11) as f32).collect(), m).unwrap();
     let actions = Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap();
@@ -26,7 +29,7 @@ fn main() {
     let c = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
     let reps = 20;
     let mut best = f64::MAX;
-    let (mut tf, mut tl, mut tb, mut ts) = (0.0, 0.0, 0.0, 0.0);
+    let (mut tf, mut tl, mut tb, mut ts, mut tcb) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for i in 0..reps + 1 {
         let t0 = Instant::now();
         let (logits, values, tape) = agent.forward_train(&x).unwrap();
@@ -42,7 +45,11 @@ fn main() {
         };
         let (loss, _) = ppo_loss(&input, &c).unwrap();
         let t2 = Instant::now();
-        let mut grads = hire_nn::tape::backward(&loss, tape).unwrap();
+        let mut grads = loss.backward().unwrap();
+        let tc = Instant::now();
+        if let Some(t) = tape {
+            t.backward(&mut grads).unwrap();
+        }
         let t3 = Instant::now();
         hire_nn::clip_grad_norm(&mut grads, opt.vars(), 0.5).unwrap();
         opt.step(&grads).unwrap();
@@ -52,16 +59,23 @@ fn main() {
             tf += (t1 - t0).as_secs_f64();
             tl += (t2 - t1).as_secs_f64();
             tb += (t3 - t2).as_secs_f64();
+            tcb += (tc - t2).as_secs_f64();
             ts += (t4 - t3).as_secs_f64();
         }
     }
     let ms = |x: f64| x * 1e3 / reps as f64;
     println!(
-        "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms, clip+adam {:.1} ms, total {:.1} ms (best {:.1} ms)",
+        "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms (candle {:.1}), clip+adam {:.1} ms, total {:.1} ms (best {:.1} ms)",
         ms(tf),
         ms(tl),
         ms(tb),
+        ms(tcb),
         ms(ts),
+        ms(tf + tl + tb + ts),
+        best * 1e3
+    );
+    println!(
+        "{{\"network\": \"{net}\", \"minibatch\": {m}, \"reps\": {reps}, \"mean_ms\": {:.3}, \"best_ms\": {:.3}}}",
         ms(tf + tl + tb + ts),
         best * 1e3
     );

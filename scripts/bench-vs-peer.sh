@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The whole training loop, hire against the peer (the authors' PyTorch library in a CleanRL-style
+# loop, `peer_ppo_minigrid.py` from the project's shared bench folder), spec by spec in
+# alternating runs on MultiRoom-N6 (32 envs x 32 steps, minibatch 256, 'espeholt' networks, one
+# thread). Prints both SPS figures and their ratio per row, and the intrinsic-reward seconds over
+# the run (peer: irs.watch + irs.compute with its training; hire: reward compute + update).
+#
+#   scripts/bench-vs-peer.sh <python with torch, rllte-core, minigrid> <peer_ppo_minigrid.py> [steps]
+#
+# Not part of CI (it needs torch and the peer script).
+set -euo pipefail
+PY=${1:?python with torch and rllte-core}
+PEER=${2:?path to peer_ppo_minigrid.py}
+STEPS=${3:-50176}
+cd "$(dirname "$0")/.."
+export RAYON_NUM_THREADS=1 OMP_NUM_THREADS=1 OMP_WAIT_POLICY=PASSIVE
+cargo build --release -q -p hire-cli
+printf '%-10s %10s %10s %7s %12s %12s %7s\n' spec peer_sps hire_sps ratio peer_irs_s hire_irs_s ratio
+# hire spec | peer --irs
+for row in "extrinsic|none" "R|re3" "I|icm" "E|e3b" "N|ngu" "S(R,I)|re3+icm" "S(E,R,N)|e3b+re3+ngu"; do
+  spec=${row%%|*} irs=${row##*|}
+  hire=$(target/release/hire bench --peer --steps "$STEPS" --specs "$spec" --json | tail -1)
+  peer=$("$PY" "$PEER" --env MiniGrid-MultiRoom-N6-v0 --irs "$irs" --fusion sum --threads 1 --total-steps "$STEPS" | tail -1)
+  "$PY" -c '
+import json, sys
+spec, h, p = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3])
+pi = p["phase_s"].get("irs_watch", 0) + p["phase_s"].get("irs_compute", 0)
+hi = h["reward_compute_s"] + h["reward_update_s"]
+r = "%6.1fx" % (pi / hi) if hi > 0 else "     -"
+print("%-10s %10.0f %10.0f %6.1fx %12.2f %12.2f %s" % (spec, p["sps"], h["sps"], h["sps"] / p["sps"], pi, hi, r))
+' "$spec" "$hire" "$peer"
+done
