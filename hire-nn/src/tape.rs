@@ -127,24 +127,40 @@ impl<'a> Mat<'a> {
 }
 
 /// `dst (m x n, row-major) = a (m x k) @ b (k x n)`.
-// The one unsafe call: gemm takes raw strided pointers (the bounds are checked first).
-#[allow(unsafe_code)]
 fn matmul(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
-    assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
+    assert!(dst.len() >= m * n, "tape: matmul output too small");
+    gemm_into(dst.as_mut_ptr(), m, n, k, a, b);
+}
+
+/// `a (m x k) @ b (k x n)` into a new row-major vector (written once, never zeroed first).
+fn matmul_new(m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) -> Vec<f32> {
+    let mut v = Vec::with_capacity(m * n);
+    gemm_into(v.as_mut_ptr(), m, n, k, a, b);
+    set_len_written(&mut v, m * n);
+    v
+}
+
+/// `*dst (m x n, row-major, room for m * n values) = a @ b`; every value is written.
+// The unsafe calls: gemm takes raw strided pointers (operand bounds are checked first).
+#[allow(unsafe_code)]
+fn gemm_into(dst: *mut f32, m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
+    assert!(a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
     if m == 0 || n == 0 {
         return;
     }
     if k == 0 {
-        dst[..m * n].fill(0.0);
+        // SAFETY: the caller provides room for m * n values.
+        unsafe { std::ptr::write_bytes(dst, 0, m * n) };
         return;
     }
-    // SAFETY: every index gemm touches is inside the slices (checked above); dst is not read.
+    // SAFETY: every index gemm reads is inside the operand slices (checked above), it writes the
+    // m * n values of dst (room guaranteed by the callers) and, with read_dst false, reads none.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             1,
             n as isize,
             false,
@@ -162,6 +178,14 @@ fn matmul(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>)
             parallelism(),
         )
     }
+}
+
+/// `v.set_len(n)` after [`gemm_into`] wrote all `n` values into its spare capacity.
+#[allow(unsafe_code)]
+fn set_len_written(v: &mut Vec<f32>, n: usize) {
+    assert!(v.capacity() >= n);
+    // SAFETY: gemm_into initialised the first n values (capacity checked).
+    unsafe { v.set_len(n) };
 }
 
 /// Conv weight `(O, C, k, k)` as `(O, k * k * C)` in patch-column order `(dy, dx, c)`.
@@ -192,14 +216,61 @@ fn conv_weight_unrows(rows: &[f32], o: usize, c: usize, k: usize) -> Vec<f32> {
     w
 }
 
+/// `e^x` for `x <= 0` in plain f32 arithmetic, so loops over it vectorise (libm's `expf` is one
+/// scalar call per element, a tenth of an ICM update with ELU encoders). `x = n ln 2 + r` with
+/// `|r| <= ln 2 / 2`, Cephes' degree-6 polynomial for `e^r`, and `2^n` built in the exponent bits;
+/// within 2e-7 relative of `exp` (tested). Inputs below -87 give `e^-87`, far under f32 ELU's
+/// resolution of `e^x - 1`.
+#[inline(always)]
+fn exp_nonpos(x: f32) -> f32 {
+    let x = x.max(-87.0);
+    // Round to nearest with the 1.5 * 2^23 trick: `f32::round` is a libm call without SSE4.1.
+    const SHIFT: f32 = 12_582_912.0;
+    let t = x * std::f32::consts::LOG2_E + SHIFT;
+    let n = t - SHIFT;
+    let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let mut p = 1.987_569_1e-4f32;
+    p = p * r + 1.398_2e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 1.666_666_5e-1;
+    p = p * r + 5.000_000_1e-1;
+    let e = p * r * r + r + 1.0;
+    // n sits in the low mantissa bits of t (its ulp is 1): 2^n without a float-to-int cast,
+    // which would keep the loop scalar.
+    let n_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    e * f32::from_bits(n_bits.wrapping_add(127) << 23)
+}
+
+/// `y <- act(y + bias)` row by row.
 fn bias_act(y: &mut [f32], bias: &[f32], act: Act) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        #[allow(unsafe_code)]
+        return unsafe { bias_act_avx512(y, bias, act) };
+    }
+    bias_act_plain(y, bias, act)
+}
+
+/// [`bias_act_plain`] compiled 16 lanes wide (the build targets baseline x86-64, i.e. SSE2's 4):
+/// ELU's exp makes this loop as costly as a small conv's GEMM.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn bias_act_avx512(y: &mut [f32], bias: &[f32], act: Act) {
+    bias_act_plain(y, bias, act)
+}
+
+#[inline(always)]
+fn bias_act_plain(y: &mut [f32], bias: &[f32], act: Act) {
     for row in y.chunks_exact_mut(bias.len()) {
         match act {
             Act::Relu => row.iter_mut().zip(bias).for_each(|(v, b)| *v = (*v + b).max(0.0)),
-            // exp(x) - 1 as candle computes it, so both paths agree to rounding.
+            // exp(x) - 1 as candle computes it (the exp branch-free, so the loop vectorises).
             Act::Elu => row.iter_mut().zip(bias).for_each(|(v, b)| {
                 let x = *v + b;
-                *v = if x >= 0.0 { x } else { x.exp() - 1.0 };
+                let e = exp_nonpos(x.min(0.0)) - 1.0;
+                *v = if x < 0.0 { e } else { x };
             }),
             Act::Identity => row.iter_mut().zip(bias).for_each(|(v, b)| *v += b),
         }
@@ -209,6 +280,23 @@ fn bias_act(y: &mut [f32], bias: &[f32], act: Act) {
 /// `g *= act'(y)` (the derivative taken from the output `y`), returning the column sums of the
 /// result (the bias gradient) from the same pass.
 fn act_backward(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        #[allow(unsafe_code)]
+        return unsafe { act_backward_avx512(g, y, act, cols) };
+    }
+    act_backward_plain(g, y, act, cols)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn act_backward_avx512(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32> {
+    act_backward_plain(g, y, act, cols)
+}
+
+#[inline(always)]
+fn act_backward_plain(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32> {
     let mut db = vec![0f32; cols];
     for (gr, yr) in g.chunks_exact_mut(cols).zip(y.chunks_exact(cols)) {
         for ((g, &y), d) in gr.iter_mut().zip(yr).zip(db.iter_mut()) {
@@ -225,8 +313,9 @@ fn act_backward(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32> {
 
 /// Visit every `(patch row offset, input offset, len)` run of contiguous values of the bias-free
 /// im2col of `batch` NHWC images: a whole kernel row (`k * C` values) when it lies inside the
-/// image, else one pixel (`C`) at a time.
-fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, usize, usize)) {
+/// image, else one pixel (`C`) at a time. Runs that fall on the zero padding come with input
+/// offset `None`.
+fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, Option<usize>, usize)) {
     let (rl, kc) = (g.k * g.k * g.c, g.k * g.c);
     for b in 0..batch {
         for oy in 0..g.ho {
@@ -237,17 +326,20 @@ fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, usize, usiz
                 for dy in 0..g.k {
                     let iy = (oy * g.stride + dy) as isize - g.pad as isize;
                     if iy < 0 || iy >= g.h as isize {
+                        f(row + dy * kc, None, kc);
                         continue;
                     }
                     let line = (b * g.h + iy as usize) * g.w;
                     if inside {
-                        f(row + dy * kc, (line + x0 as usize) * g.c, kc);
+                        f(row + dy * kc, Some((line + x0 as usize) * g.c), kc);
                         continue;
                     }
                     for dx in 0..g.k {
                         let ix = x0 + dx as isize;
                         if ix >= 0 && ix < g.w as isize {
-                            f(row + dy * kc + dx * g.c, (line + ix as usize) * g.c, g.c);
+                            f(row + dy * kc + dx * g.c, Some((line + ix as usize) * g.c), g.c);
+                        } else {
+                            f(row + dy * kc + dx * g.c, None, g.c);
                         }
                     }
                 }
@@ -256,18 +348,22 @@ fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, usize, usiz
     }
 }
 
-/// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst`.
+/// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst` (every value written).
 fn gather_patches(g: &Geometry, batch: usize, x: &[f32], dst: &mut [f32]) {
-    if g.pad > 0 {
-        dst.fill(0.0);
-    }
-    for_each_run(g, batch, |d, s, n| dst[d..d + n].copy_from_slice(&x[s..s + n]));
+    for_each_run(g, batch, |d, s, n| match s {
+        Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
+        None => dst[d..d + n].fill(0.0),
+    });
 }
 
 /// Scatter-add patch-row gradients back onto the NHWC input gradient `dst` (cleared first).
 fn scatter_patches(g: &Geometry, batch: usize, cols: &[f32], dst: &mut [f32]) {
     dst.fill(0.0);
-    for_each_run(g, batch, |s, d, n| dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v));
+    for_each_run(g, batch, |s, d, n| {
+        if let Some(d) = d {
+            dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v);
+        }
+    });
 }
 
 /// What one layer keeps for the backward pass.
@@ -308,11 +404,16 @@ fn forward(layers: &[Layer], pool: &Pool, x: &Tensor, batch: usize, keep: bool) 
             None => (batch, None, None),
         };
         // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
-        let mut y = if i == last { vec![0f32; r * o] } else { pool.take(r * o) };
-        let gemm = |a: &[f32], y: &mut [f32]| -> Result<()> {
+        let mut y = if i == last { Vec::with_capacity(r * o) } else { pool.take(r * o) };
+        let gemm = |a: &[f32], y: &mut Vec<f32>| -> Result<()> {
+            // Into the vector's spare capacity (the pooled ones are already long enough).
+            let dst = y.as_mut_ptr();
             match &wrows {
-                Some(wr) => matmul(y, r, o, k, Mat::rows(a, k), Mat::t(wr, k)),
-                None => with_f32(&l.weight, |w| matmul(y, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
+                Some(wr) => gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(wr, k)),
+                None => with_f32(&l.weight, |w| gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
+            }
+            if y.len() < r * o {
+                set_len_written(y, r * o);
             }
             Ok(())
         };
@@ -429,8 +530,7 @@ impl Tape {
                     None => bail!("tape: layer {i} input missing"),
                 },
             };
-            let mut dw = vec![0f32; o * k];
-            matmul(&mut dw, o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
+            let dw = matmul_new(o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
             if i > 0 {
                 let mut dp = self.pool.take(r * k);
                 match &s.wrows {
@@ -538,6 +638,20 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The vectorisable exp that ELU uses is within 2e-7 relative of f64 exp over its range.
+    #[test]
+    fn exp_nonpos_matches_exp() {
+        let mut worst = 0f64;
+        for i in 0..=200_000 {
+            let x = -87.0f32 * i as f32 / 200_000.0;
+            let want = (x as f64).exp();
+            worst = worst.max(((super::exp_nonpos(x) as f64) - want).abs() / want);
+        }
+        assert!(worst < 2e-7, "worst relative error {worst:e}");
+        assert_eq!(super::exp_nonpos(0.0), 1.0);
+        assert!(super::exp_nonpos(-1000.0) > 0.0 && super::exp_nonpos(f32::NEG_INFINITY) > 0.0);
     }
 
     /// A loss that ignores the output leaves the weights without gradients (and does not fail).

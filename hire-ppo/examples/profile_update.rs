@@ -17,8 +17,7 @@ fn main() {
     let net = std::env::args().nth(2).unwrap_or_else(|| "minigrid".into());
     let kind = EncoderKind::from_name(&net).unwrap();
     // Latent 512 for both, as the torch script builds them.
-    let agent =
-        Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
+    let agent = Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
     let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
     let x = agent.input_from_vec((0..m * 147).map(|i| (i % 11) as f32).collect(), m).unwrap();
     let actions = Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap();

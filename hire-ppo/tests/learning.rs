@@ -1,4 +1,5 @@
-//! Seeded learning tests, extrinsic rewards only, on hire-envs' MiniGrid.
+//! Seeded learning tests on hire-envs' MiniGrid: extrinsic rewards only, and the two-head critic
+//! with a non-episodic count bonus.
 
 mod common;
 
@@ -10,7 +11,10 @@ use hire_ppo::{MetricsRecord, PpoConfig, RewardMode, Trainer};
 /// returns the best mean seen with at least 100 finished episodes, and the step it came at.
 fn learn(id: &str, cfg: PpoConfig, budget: u64, target: f64) -> (f64, u64) {
     let env = common::env(id, cfg.num_envs);
-    let hook = common::extrinsic_hook(env.as_ref(), cfg.num_steps);
+    let hook = match cfg.mode {
+        RewardMode::Extrinsic => common::extrinsic_hook(env.as_ref(), cfg.num_steps),
+        _ => Box::new(common::CountHook::default()),
+    };
     let mut t = Trainer::new(cfg, env, hook).unwrap();
     let (mut best, mut at) = (f64::NEG_INFINITY, 0);
     let start = std::time::Instant::now();
@@ -69,4 +73,19 @@ fn empty_5x5_reaches_0_9_within_100k_steps() {
 fn doorkey_5x5_reaches_0_8_within_500k_steps() {
     let (best, at) = learn("DoorKey-5x5", small(2, "espeholt", 128), 500_000, 0.8);
     assert!(best >= 0.8, "best mean return {best:.3} (at step {at})");
+}
+
+/// The two-head critic (separate value heads and GAE, intrinsic returns not cut at episode ends)
+/// still learns the task while a count bonus `1/sqrt(n)` is mixed in with beta0 = 0.25.
+#[test]
+fn two_head_critic_with_count_bonus_reaches_0_9_on_empty_5x5_within_150k_steps() {
+    let cfg = PpoConfig {
+        mode: RewardMode::Mixed,
+        two_head: true,
+        int_episodic: false,
+        beta0: 0.25,
+        ..small(3, "minigrid", 64)
+    };
+    let (best, at) = learn("Empty-5x5", cfg, 150_000, 0.9);
+    assert!(best >= 0.9, "best mean return {best:.3} (at step {at})");
 }
