@@ -234,7 +234,7 @@ fn exp_nonpos(x: f32) -> f32 {
     p = p * r + 8.333_452e-3;
     p = p * r + 4.166_579_6e-2;
     p = p * r + 1.666_666_5e-1;
-    p = p * r + 5.000_000_1e-1;
+    p = p * r + 0.5;
     let e = p * r * r + r + 1.0;
     // n sits in the low mantissa bits of t (its ulp is 1): 2^n without a float-to-int cast,
     // which would keep the loop scalar.
