@@ -11,8 +11,14 @@
 //!
 //! Flattening is always in NHWC order (a fixed permutation of torch's NCHW order, which only
 //! relabels the first Linear's inputs). Convolutions run either as im2col + matmul in NHWC
-//! ([`ConvImpl::Im2col`], fast backward for small kernels) or as candle's conv2d in NCHW
+//! ([`ConvImpl::Im2col`], matmul-only backward) or as candle's conv2d in NCHW
 //! ([`ConvImpl::Candle`]); both give the same outputs for the same weights.
+//!
+//! Every encoder but IMPALA is a plain stack (im2col convs, Linear layers); on CPU in f32 those
+//! train through [`Encoder::forward_tape`] and act through [`Encoder::infer`], the written-out
+//! passes of [`crate::tape`] (several times faster than candle's graph; a Nature-CNN PPO update
+//! of 256 frames went from 1.8 s to 0.2 s). [`Encoder::forward`] stays candle's graph (the
+//! oracle, and the path on other devices).
 
 use std::sync::Arc;
 
@@ -98,12 +104,14 @@ impl EncoderKind {
         }
     }
 
-    /// Default convolution implementation: im2col for small kernels, candle's conv2d for large
-    /// kernels on big frames (where im2col would copy the input k*k times).
+    /// Default convolution implementation: im2col (which the fast [`crate::tape`] path runs
+    /// on CPU) for the plain conv stacks; candle's conv2d for IMPALA, whose pooling and residual
+    /// blocks only exist in NCHW.
     pub fn default_conv_impl(self) -> ConvImpl {
         match self {
             EncoderKind::Minigrid | EncoderKind::Espeholt | EncoderKind::Mlp => ConvImpl::Im2col,
-            EncoderKind::Mnih | EncoderKind::Nature | EncoderKind::Impala => ConvImpl::Candle,
+            EncoderKind::Mnih | EncoderKind::Nature => ConvImpl::Im2col,
+            EncoderKind::Impala => ConvImpl::Candle,
         }
     }
 }
@@ -297,6 +305,11 @@ impl Encoder {
         };
         let plain = plain_layers(&body, &hidden, &fc, shape, &opts).map(|l| (l, Arc::default()));
         Ok(Self { opts, body, hidden, fc, flat, plain })
+    }
+
+    /// The network as [`tape`] layers with their buffer pool, if it has that form.
+    pub(crate) fn plain_layers(&self) -> Option<&(Vec<tape::Layer>, Arc<Pool>)> {
+        self.plain.as_ref()
     }
 
     /// The written-out layers when `x` can take the [`tape`] path (CPU, f32).

@@ -457,12 +457,34 @@ fn batch_of(layers: &[Layer], x: &Tensor) -> Result<usize> {
     Ok(dims[0])
 }
 
+/// Largest buffer (patches or output, in f32 values) one input row needs.
+fn floats_per_row(layers: &[Layer]) -> usize {
+    let per = |l: &Layer| match l.geo {
+        Some(g) => g.ho * g.wo * l.k().max(l.out()),
+        None => l.k().max(l.out()),
+    };
+    layers.iter().map(per).max().unwrap_or(1).max(1)
+}
+
+/// Inference buffers stay under this many f32 values (64 MiB): big frames go in chunks.
+const INFER_FLOATS: usize = 16 << 20;
+
 /// Inference: the stack's output `(B, O)` without keeping anything for a backward pass.
 pub(crate) fn infer(layers: &[Layer], pool: &Arc<Pool>, x: &Tensor) -> Result<Tensor> {
     let batch = batch_of(layers, x)?;
-    let (y, _) = forward(layers, pool, x, batch, false)?;
+    let chunk = (INFER_FLOATS / floats_per_row(layers)).max(1);
     let o = layers[layers.len() - 1].out();
-    Tensor::from_vec(y, (batch, o), x.device())
+    if batch <= chunk {
+        let (y, _) = forward(layers, pool, x, batch, false)?;
+        return Tensor::from_vec(y, (batch, o), x.device());
+    }
+    let mut out = Vec::with_capacity(batch * o);
+    for start in (0..batch).step_by(chunk) {
+        let n = chunk.min(batch - start);
+        let (y, _) = forward(layers, pool, &x.narrow(0, start, n)?.contiguous()?, n, false)?;
+        out.extend_from_slice(&y);
+    }
+    Tensor::from_vec(out, (batch, o), x.device())
 }
 
 /// Training forward: the output as a fresh [`Var`] (the root of candle's graph for what follows)
@@ -583,7 +605,7 @@ mod tests {
     use rand::SeedableRng;
     use rand::rngs::StdRng;
 
-    use crate::encoder::EncoderOptions;
+    use crate::encoder::{ConvImpl, EncoderOptions};
     use crate::{Builder, Encoder, EncoderKind, init, sorted_vars};
 
     fn max_rel_diff(a: &Tensor, b: &Tensor) -> f32 {
@@ -599,12 +621,17 @@ mod tests {
     #[test]
     fn tape_matches_candle_graph_values_and_weight_grads() {
         let dev = Device::Cpu;
-        let cases: [(EncoderKind, &[usize], usize); 3] = [
-            (EncoderKind::Minigrid, &[7, 7, 3], 64),
-            (EncoderKind::Espeholt, &[9, 11, 3], 16),
-            (EncoderKind::Mlp, &[10], 8),
+        // The oracle is candle's conv2d graph where it can take the shape; its backward fails
+        // when the two sides leave different stride remainders (conv_transpose pads both alike),
+        // so rectangular cases use the im2col graph ops (tested against conv2d in `layers`).
+        let cases: [(EncoderKind, &[usize], usize, ConvImpl); 5] = [
+            (EncoderKind::Minigrid, &[7, 7, 3], 64, ConvImpl::Candle),
+            (EncoderKind::Espeholt, &[9, 9, 3], 16, ConvImpl::Candle),
+            (EncoderKind::Espeholt, &[9, 11, 3], 16, ConvImpl::Im2col),
+            (EncoderKind::Mnih, &[36, 44, 3], 16, ConvImpl::Candle),
+            (EncoderKind::Mlp, &[10], 8, ConvImpl::Candle),
         ];
-        for (kind, shape, latent) in cases {
+        for (kind, shape, latent, oracle_impl) in cases {
             let vm = VarMap::new();
             let mut rng = StdRng::seed_from_u64(5);
             let enc = Encoder::new(
@@ -621,7 +648,7 @@ mod tests {
             let coef = Tensor::from_vec(init::uniform(batch, latent, 1.0, &mut rng), (batch, latent), &dev).unwrap();
             let loss = |y: &Tensor| (y * &coef).unwrap().tanh().unwrap().sum_all().unwrap();
 
-            let oracle = enc.forward(&x).unwrap();
+            let oracle = enc.forward_with(&x, oracle_impl).unwrap();
             let g_oracle = loss(&oracle).backward().unwrap();
             // Twice: the second pass runs on recycled (stale) pool buffers.
             for round in 0..2 {
@@ -652,6 +679,29 @@ mod tests {
         assert!(worst < 2e-7, "worst relative error {worst:e}");
         assert_eq!(super::exp_nonpos(0.0), 1.0);
         assert!(super::exp_nonpos(-1000.0) > 0.0 && super::exp_nonpos(f32::NEG_INFINITY) > 0.0);
+    }
+
+    /// Frames too big for one inference pass are encoded in chunks, with the same result.
+    #[test]
+    fn chunked_inference_equals_one_pass() {
+        let dev = Device::Cpu;
+        let vm = VarMap::new();
+        let mut rng = StdRng::seed_from_u64(2);
+        let enc = Encoder::new(
+            &mut Builder::new(&vm, &dev, &mut rng),
+            &[64, 64, 3],
+            EncoderOptions::new(EncoderKind::Mnih).latent(32),
+        )
+        .unwrap();
+        let (layers, _) = enc.plain_layers().unwrap();
+        let per = super::floats_per_row(layers);
+        let batch = super::INFER_FLOATS / per + 3;
+        assert!(batch > super::INFER_FLOATS / per, "the batch must need two chunks");
+        let x = Tensor::from_vec(init::uniform(batch, 64 * 64 * 3, 1.0, &mut rng), (batch, 64, 64, 3), &dev).unwrap();
+        let chunked = enc.infer(&x).unwrap();
+        let (whole, _) = enc.forward_tape(&x).unwrap();
+        assert_eq!(chunked.dims(), &[batch, 32]);
+        assert!(max_rel_diff(&chunked, &whole) < 1e-6);
     }
 
     /// A loss that ignores the output leaves the weights without gradients (and does not fail).
