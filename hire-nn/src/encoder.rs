@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::init::Init;
 use crate::layers::{Builder, Conv2d, Linear};
+use crate::tape::graph::Graph;
 use crate::tape::{self, Act, Pool, Tape};
 use hire_core::{Error, ObsSpace, Result};
 
@@ -227,6 +228,8 @@ pub struct Encoder {
     flat: usize,
     /// The same network as [`tape`] layers (plain im2col stacks and MLPs), with its buffer pool.
     plain: Option<(Vec<tape::Layer>, Arc<Pool>)>,
+    /// IMPALA as a [`tape::graph`] (residual blocks and pooling), with its buffer pool.
+    graph: Option<(Graph, Arc<Pool>)>,
 }
 
 impl Encoder {
@@ -304,36 +307,48 @@ impl Encoder {
             (None, b.linear("fc", flat, opts.latent, init)?)
         };
         let plain = plain_layers(&body, &hidden, &fc, shape, &opts).map(|l| (l, Arc::default()));
-        Ok(Self { opts, body, hidden, fc, flat, plain })
+        let graph = impala_graph(&body, &fc, shape).map(|g| (g, Arc::default()));
+        Ok(Self { opts, body, hidden, fc, flat, plain, graph })
     }
 
     /// The network as [`tape`] layers with their buffer pool, if it has that form.
+    #[cfg(test)]
     pub(crate) fn plain_layers(&self) -> Option<&(Vec<tape::Layer>, Arc<Pool>)> {
         self.plain.as_ref()
     }
 
     /// The written-out layers when `x` can take the [`tape`] path (CPU, f32).
     fn plain_for(&self, x: &Tensor) -> Option<&(Vec<tape::Layer>, Arc<Pool>)> {
-        let ok = x.device().is_cpu() && x.dtype() == candle_core::DType::F32;
-        self.plain.as_ref().filter(|_| ok)
+        self.plain.as_ref().filter(|_| cpu_f32(x))
+    }
+
+    /// The written-out graph when `x` can take the [`tape::graph`] path (CPU, f32).
+    fn graph_for(&self, x: &Tensor) -> Option<&(Graph, Arc<Pool>)> {
+        self.graph.as_ref().filter(|_| cpu_f32(x))
     }
 
     /// Encode for training: the output and, on the fast CPU path, the [`Tape`] to call after
     /// `loss.backward()` (see [`tape`]); elsewhere the output is part of candle's graph and the
     /// tape is `None`. Either way gradients end up in the same `GradStore`.
     pub fn forward_tape(&self, x: &Tensor) -> CResult<(Tensor, Option<Tape>)> {
-        match self.plain_for(x) {
-            Some((layers, pool)) => tape::forward_tape(layers, pool, &x.contiguous()?).map(|(y, t)| (y, Some(t))),
-            None => Ok((self.forward(x)?, None)),
+        if let Some((layers, pool)) = self.plain_for(x) {
+            return tape::forward_tape(layers, pool, &x.contiguous()?).map(|(y, t)| (y, Some(t)));
         }
+        if let Some((graph, pool)) = self.graph_for(x) {
+            return tape::graph::forward_tape(graph, pool, &x.contiguous()?).map(|(y, t)| (y, Some(Tape::graph(t))));
+        }
+        Ok((self.forward(x)?, None))
     }
 
     /// Encode without gradients (acting, scoring): the fast CPU path where there is one.
     pub fn infer(&self, x: &Tensor) -> CResult<Tensor> {
-        match self.plain_for(x) {
-            Some((layers, pool)) => tape::infer(layers, pool, &x.contiguous()?),
-            None => self.forward(x)?.detach().contiguous(),
+        if let Some((layers, pool)) = self.plain_for(x) {
+            return tape::infer(layers, pool, &x.contiguous()?);
         }
+        if let Some((graph, pool)) = self.graph_for(x) {
+            return tape::graph::infer(graph, pool, &x.contiguous()?);
+        }
+        self.forward(x)?.detach().contiguous()
     }
 
     /// Output size.
@@ -396,6 +411,40 @@ impl Encoder {
             _ => self.fc.forward(&feats)?.relu(),
         }
     }
+}
+
+fn cpu_f32(x: &Tensor) -> bool {
+    x.device().is_cpu() && x.dtype() == candle_core::DType::F32
+}
+
+/// IMPALA as a [`tape::graph`], node for node what [`Encoder::forward`] computes (in NHWC, so
+/// the flatten order is the same): per stage conv -> max pool 3/2 -> 2 x (h + conv1(relu(conv0(
+/// relu(h))))), then relu -> Linear -> relu.
+fn impala_graph(body: &Body, fc: &Linear, shape: &[usize]) -> Option<Graph> {
+    let Body::Impala(stages) = body else { return None };
+    let &[mut h, mut w, mut c] = shape else { return None };
+    let layer = |conv: &Conv2d, (h, w, c): (usize, usize, usize), act| -> Option<tape::Layer> {
+        let g = conv.geometry(h, w, c).ok()?;
+        Some(tape::Layer { geo: Some(g), weight: conv.weight.clone(), bias: conv.bias.clone(), act })
+    };
+    let mut g = Graph::new(h * w * c);
+    let mut x = 0;
+    for s in stages {
+        x = g.layer(layer(&s.conv, (h, w, c), Act::Identity)?, x);
+        c = s.conv.out;
+        x = g.max_pool(x, h, w, c);
+        (h, w) = (h.div_ceil(2), w.div_ceil(2));
+        for (c0, c1) in &s.res {
+            let r = g.relu(x);
+            let r = g.layer(layer(c0, (h, w, c), Act::Relu)?, r);
+            let r = g.layer(layer(c1, (h, w, c), Act::Identity)?, r);
+            x = g.add(x, r);
+        }
+    }
+    let x = g.relu(x);
+    let dense = tape::Layer { geo: None, weight: fc.weight().clone(), bias: fc.bias()?.clone(), act: Act::Relu };
+    g.layer(dense, x);
+    Some(g)
 }
 
 /// The encoder as plain [`tape`] layers: im2col conv stacks (NHWC, flattened in NHWC order, as

@@ -25,6 +25,8 @@ use candle_core::{CpuStorage, Result, Storage, Tensor, Var, bail};
 
 use crate::im2col::Geometry;
 
+pub(crate) mod graph;
+
 /// Activation after a layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Act {
@@ -494,23 +496,52 @@ pub(crate) fn forward_tape(layers: &[Layer], pool: &Arc<Pool>, x: &Tensor) -> Re
     let (y, saved) = forward(layers, pool, x, batch, true)?;
     let o = layers[layers.len() - 1].out();
     let out = Var::from_vec(y, (batch, o), x.device())?.into_inner();
-    Ok((out.clone(), Tape { layers: layers.to_vec(), saved, out, batch, pool: pool.clone() }))
+    let tape = ChainTape { layers: layers.to_vec(), saved, out: out.clone(), batch, pool: pool.clone() };
+    Ok((out, Tape(Inner::Chain(tape))))
 }
 
 /// The saved forward pass of an encoder; [`Tape::backward`] turns the output's gradient into the
 /// weight and bias gradients.
-pub struct Tape {
+pub struct Tape(Inner);
+
+enum Inner {
+    Chain(ChainTape),
+    Graph(graph::GraphTape),
+}
+
+impl Tape {
+    pub(crate) fn graph(t: graph::GraphTape) -> Self {
+        Self(Inner::Graph(t))
+    }
+
+    /// Backpropagate the gradient that `grads` holds for the encoder's output into the encoder's
+    /// weights (added to `grads`). No gradient for the output (the loss did not use it) is a no-op.
+    pub fn backward(self, grads: &mut GradStore) -> Result<()> {
+        match self.0 {
+            Inner::Chain(t) => t.backward(grads),
+            Inner::Graph(t) => t.backward(grads),
+        }
+    }
+}
+
+impl std::fmt::Debug for Tape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.0 {
+            Inner::Chain(t) => {
+                f.debug_struct("Tape").field("layers", &t.layers.len()).field("batch", &t.batch).finish()
+            }
+            Inner::Graph(_) => f.write_str("Tape(graph)"),
+        }
+    }
+}
+
+/// The tape of a plain chain of layers.
+struct ChainTape {
     layers: Vec<Layer>,
     saved: Vec<Saved>,
     out: Tensor,
     batch: usize,
     pool: Arc<Pool>,
-}
-
-impl std::fmt::Debug for Tape {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Tape").field("layers", &self.layers.len()).field("batch", &self.batch).finish()
-    }
 }
 
 /// Add `g` to the gradient of `t` in `grads`.
@@ -523,10 +554,8 @@ fn accumulate(grads: &mut GradStore, t: &Tensor, g: Tensor) -> Result<()> {
     Ok(())
 }
 
-impl Tape {
-    /// Backpropagate the gradient that `grads` holds for the encoder's output into the encoder's
-    /// weights (added to `grads`). No gradient for the output (the loss did not use it) is a no-op.
-    pub fn backward(self, grads: &mut GradStore) -> Result<()> {
+impl ChainTape {
+    fn backward(self, grads: &mut GradStore) -> Result<()> {
         let Some(gout) = grads.remove(&self.out) else {
             self.recycle();
             return Ok(());
@@ -624,7 +653,10 @@ mod tests {
         // The oracle is candle's conv2d graph where it can take the shape; its backward fails
         // when the two sides leave different stride remainders (conv_transpose pads both alike),
         // so rectangular cases use the im2col graph ops (tested against conv2d in `layers`).
-        let cases: [(EncoderKind, &[usize], usize, ConvImpl); 5] = [
+        let cases: [(EncoderKind, &[usize], usize, ConvImpl); 7] = [
+            // IMPALA: residual blocks and (odd-sized) max pooling through the graph tape.
+            (EncoderKind::Impala, &[12, 12, 3], 16, ConvImpl::Candle),
+            (EncoderKind::Impala, &[11, 13, 3], 16, ConvImpl::Candle),
             (EncoderKind::Minigrid, &[7, 7, 3], 64, ConvImpl::Candle),
             (EncoderKind::Espeholt, &[9, 9, 3], 16, ConvImpl::Candle),
             (EncoderKind::Espeholt, &[9, 11, 3], 16, ConvImpl::Im2col),
@@ -655,6 +687,7 @@ mod tests {
                 let inferred = enc.infer(&x).unwrap();
                 assert!(max_rel_diff(&inferred, &oracle) < 1e-5, "{kind} round {round}: infer differs");
                 let (y, tape) = enc.forward_tape(&x).unwrap();
+                assert!(tape.is_some(), "{kind} must take the tape path");
                 assert!(max_rel_diff(&y, &oracle) < 1e-5, "{kind} round {round}: forward differs");
                 let grads = super::backward(&loss(&y), tape).unwrap();
                 for (name, v) in sorted_vars(&vm) {

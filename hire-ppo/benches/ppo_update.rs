@@ -42,7 +42,9 @@ fn bench(c: &mut Criterion) {
         g.sample_size(10);
         // The fast path (written-out encoder backward where there is one) and, beside it, the
         // whole update through candle's graph: their ratio is the fast path's gain.
-        for graph in [false, true] {
+        // (Not for IMPALA: through candle's graph one update of 2048 frames takes minutes.)
+        let variants: &[bool] = if kind == EncoderKind::Impala { &[false] } else { &[false, true] };
+        for &graph in variants {
             let id = if graph { format!("update_{m}_candle_graph") } else { format!("update_{m}") };
             g.bench_function(id, |b| {
                 b.iter(|| {

@@ -17,21 +17,30 @@ fn main() {
     let net = std::env::args().nth(2).unwrap_or_else(|| "minigrid".into());
     let kind = EncoderKind::from_name(&net).unwrap();
     // Latent 512 for both, as the torch script builds them.
-    let agent = Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
+    // `graph` as the third argument: the same update through candle's whole graph.
+    let graph = std::env::args().nth(3).is_some_and(|a| a == "graph");
+    let space =
+        if kind == EncoderKind::Impala { ObsSpace::image(64, 64, 3, 255.0) } else { ObsSpace::image(7, 7, 3, 10.0) };
+    let agent = Agent::new(&space, 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
     let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
-    let x = agent.input_from_vec((0..m * 147).map(|i| (i % 11) as f32).collect(), m).unwrap();
+    let x = agent.input_from_vec((0..m * space.len()).map(|i| (i % 11) as f32).collect(), m).unwrap();
     let actions = Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap();
     let old_logp = Tensor::from_vec(vec![-1.9f32; m], m, &dev).unwrap();
     let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
     let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
     let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
     let c = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
-    let reps = 20;
+    let reps = if kind == EncoderKind::Impala { 2 } else { 20 };
     let mut best = f64::MAX;
     let (mut tf, mut tl, mut tb, mut ts, mut tcb) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for i in 0..reps + 1 {
         let t0 = Instant::now();
-        let (logits, values, tape) = agent.forward_train(&x).unwrap();
+        let (logits, values, tape) = if graph {
+            let (l, v) = agent.forward_graph(&x).unwrap();
+            (l, v, None)
+        } else {
+            agent.forward_train(&x).unwrap()
+        };
         let t1 = Instant::now();
         let input = LossInput {
             logits: &logits,

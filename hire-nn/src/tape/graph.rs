@@ -1,0 +1,377 @@
+//! The tape for networks that are not a plain chain (IMPALA: residual blocks and max pooling):
+//! a list of nodes evaluated in order, differentiated in reverse, with the same layer kernels as
+//! the chain ([`super::Layer`], one GEMM and one fused bias + activation pass each).
+//!
+//! ```text
+//! Relu:    y = max(x, 0)                  dx += dy * 1[y > 0]
+//! Add:     y = a + b                      da += dy, db += dy
+//! MaxPool: y = max of a 3x3 window, s2    dx[argmax] += dy   (padding 1 never wins: -inf)
+//! ```
+
+use std::sync::Arc;
+
+use candle_core::backprop::GradStore;
+use candle_core::{Result, Tensor, Var, bail};
+
+use super::{
+    Layer, Mat, Pool, accumulate, act_backward, bias_act, conv_weight_rows, conv_weight_unrows, gather_patches,
+    gemm_into, matmul, matmul_new, scatter_patches, set_len_written, with_f32,
+};
+
+/// One node; `src`, `a`, `b` index earlier nodes (node 0 is the input).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Node {
+    Input,
+    /// `layers[layer]` applied to node `src`.
+    Layer {
+        layer: usize,
+        src: usize,
+    },
+    Relu {
+        src: usize,
+    },
+    Add {
+        a: usize,
+        b: usize,
+    },
+    /// 3x3 max pooling, stride 2, padding 1, of an NHWC `h x w x c` node.
+    MaxPool {
+        src: usize,
+        h: usize,
+        w: usize,
+        c: usize,
+    },
+}
+
+/// A network as nodes; the last node is the output.
+#[derive(Debug, Clone)]
+pub(crate) struct Graph {
+    pub layers: Vec<Layer>,
+    pub nodes: Vec<Node>,
+    /// f32 values per sample of each node.
+    pub sizes: Vec<usize>,
+}
+
+fn pooled(n: usize) -> usize {
+    n.div_ceil(2)
+}
+
+impl Graph {
+    /// A graph over inputs of `input` values per sample.
+    pub fn new(input: usize) -> Self {
+        Self { layers: Vec::new(), nodes: vec![Node::Input], sizes: vec![input] }
+    }
+
+    fn push(&mut self, node: Node, size: usize) -> usize {
+        self.nodes.push(node);
+        self.sizes.push(size);
+        self.nodes.len() - 1
+    }
+
+    /// Apply `layer` to node `src`.
+    pub fn layer(&mut self, layer: Layer, src: usize) -> usize {
+        let size = match layer.geo {
+            Some(g) => g.ho * g.wo * layer.out(),
+            None => layer.out(),
+        };
+        self.layers.push(layer);
+        self.push(Node::Layer { layer: self.layers.len() - 1, src }, size)
+    }
+
+    pub fn relu(&mut self, src: usize) -> usize {
+        self.push(Node::Relu { src }, self.sizes[src])
+    }
+
+    pub fn add(&mut self, a: usize, b: usize) -> usize {
+        self.push(Node::Add { a, b }, self.sizes[a])
+    }
+
+    pub fn max_pool(&mut self, src: usize, h: usize, w: usize, c: usize) -> usize {
+        self.push(Node::MaxPool { src, h, w, c }, pooled(h) * pooled(w) * c)
+    }
+}
+
+/// What the forward pass keeps: every node's value, the patches and weight rows of conv layers,
+/// and the pooling winners.
+struct Saved {
+    values: Vec<Option<Vec<f32>>>,
+    patches: Vec<Option<Vec<f32>>>,
+    wrows: Vec<Option<Vec<f32>>>,
+    argmax: Vec<Option<Vec<u32>>>,
+}
+
+/// 3x3 / stride 2 / padding 1 max pooling of `batch` NHWC images; the winners' input indices go
+/// to `arg` (first of equal values).
+fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], arg: &mut [u32]) {
+    let (ho, wo) = (pooled(h), pooled(w));
+    for b in 0..batch {
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let o = ((b * ho + oy) * wo + ox) * c;
+                y[o..o + c].fill(f32::NEG_INFINITY);
+                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(h) {
+                    for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(w) {
+                        let i = ((b * h + iy) * w + ix) * c;
+                        for ch in 0..c {
+                            let v = x[i + ch];
+                            // A NaN wins and propagates, as in candle's maximum.
+                            if v > y[o + ch] || v.is_nan() {
+                                y[o + ch] = v;
+                                arg[o + ch] = (i + ch) as u32;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Add `g` into `slot` (taking it when the slot is empty).
+fn add_into(pool: &Pool, slot: &mut Option<Vec<f32>>, g: Vec<f32>) {
+    match slot {
+        Some(s) => {
+            s.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+            pool.put(g);
+        }
+        None => *slot = Some(g),
+    }
+}
+
+fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> Result<(Vec<f32>, Saved)> {
+    let n = graph.nodes.len();
+    let mut saved =
+        Saved { values: vec![None; n], patches: vec![None; n], wrows: vec![None; n], argmax: vec![None; n] };
+    let mut xv = pool.take(batch * graph.sizes[0]);
+    with_f32(x, |v| xv.copy_from_slice(&v[..batch * graph.sizes[0]]))?;
+    saved.values[0] = Some(xv);
+    // Without a backward pass a value is recycled after its last reader.
+    let mut last_use = vec![0usize; n];
+    for (i, node) in graph.nodes.iter().enumerate() {
+        match *node {
+            Node::Layer { src, .. } | Node::Relu { src } | Node::MaxPool { src, .. } => last_use[src] = i,
+            Node::Add { a, b } => (last_use[a], last_use[b]) = (i, i),
+            Node::Input => {}
+        }
+    }
+    for (i, node) in graph.nodes.iter().enumerate().skip(1) {
+        let size = batch * graph.sizes[i];
+        let out_is_last = i == n - 1;
+        let mut y = if out_is_last { Vec::with_capacity(size) } else { pool.take(size) };
+        let val = |j: usize| -> Result<&[f32]> {
+            match &saved.values[j] {
+                Some(v) => Ok(v),
+                None => bail!("tape graph: node {j} used after release"),
+            }
+        };
+        match *node {
+            Node::Input => unreachable!("only node 0 is the input"),
+            Node::Layer { layer, src } => {
+                let l = &graph.layers[layer];
+                let (o, k) = (l.out(), l.k());
+                let input = val(src)?;
+                match l.geo {
+                    Some(g) => {
+                        let r = batch * g.ho * g.wo;
+                        let mut p = pool.take(r * k);
+                        gather_patches(&g, batch, input, &mut p);
+                        let mut wr = pool.take(o * k);
+                        with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
+                        gemm_into(y.as_mut_ptr(), r, o, k, Mat::rows(&p, k), Mat::t(&wr, k));
+                        saved.patches[i] = Some(p);
+                        saved.wrows[i] = Some(wr);
+                    }
+                    None => with_f32(&l.weight, |w| {
+                        gemm_into(y.as_mut_ptr(), batch, o, k, Mat::rows(input, k), Mat::t(w, k))
+                    })?,
+                }
+                if y.len() < size {
+                    set_len_written(&mut y, size);
+                }
+                with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
+            }
+            Node::Relu { src } => {
+                y.clear();
+                y.extend(val(src)?.iter().map(|v| v.max(0.0)));
+            }
+            Node::Add { a, b } => {
+                y.clear();
+                y.extend(val(a)?.iter().zip(val(b)?).map(|(a, b)| a + b));
+            }
+            Node::MaxPool { src, h, w, c } => {
+                y.resize(size, 0.0);
+                let mut arg = vec![0u32; size];
+                max_pool(val(src)?, batch, h, w, c, &mut y, &mut arg);
+                saved.argmax[i] = Some(arg);
+            }
+        }
+        saved.values[i] = Some(y);
+        if !keep {
+            // Release what no later node reads.
+            for j in 0..i {
+                if last_use[j] == i {
+                    saved.values[j].take().into_iter().for_each(|v| pool.put(v));
+                }
+            }
+            saved.patches[i].take().into_iter().chain(saved.wrows[i].take()).for_each(|v| pool.put(v));
+        }
+    }
+    let out = saved.values[n - 1].take().unwrap_or_default();
+    Ok((out, saved))
+}
+
+fn batch_of(graph: &Graph, x: &Tensor) -> Result<usize> {
+    let dims = x.dims();
+    let per: usize = dims.iter().skip(1).product();
+    if dims.is_empty() || per != graph.sizes[0] {
+        bail!("tape graph: input {dims:?} does not have {} values per row", graph.sizes[0]);
+    }
+    Ok(dims[0])
+}
+
+fn out_size(graph: &Graph) -> usize {
+    graph.sizes[graph.sizes.len() - 1]
+}
+
+/// Inference through the graph (no backward pass kept), in chunks that bound the buffers.
+pub(crate) fn infer(graph: &Graph, pool: &Arc<Pool>, x: &Tensor) -> Result<Tensor> {
+    let batch = batch_of(graph, x)?;
+    let per_row = graph.sizes.iter().copied().max().unwrap_or(1).max(1) * 4;
+    let chunk = (super::INFER_FLOATS / per_row).max(1);
+    let o = out_size(graph);
+    let mut out = Vec::with_capacity(batch * o);
+    for start in (0..batch).step_by(chunk) {
+        let n = chunk.min(batch - start);
+        let (y, s) = forward(graph, pool, &x.narrow(0, start, n)?.contiguous()?, n, false)?;
+        out.extend_from_slice(&y);
+        recycle(pool, s);
+    }
+    Tensor::from_vec(out, (batch, o), x.device())
+}
+
+fn recycle(pool: &Pool, s: Saved) {
+    for v in s.values.into_iter().chain(s.patches).chain(s.wrows).flatten() {
+        pool.put(v);
+    }
+}
+
+/// Training forward: the output as a fresh [`Var`] and the tape for its backward pass.
+pub(crate) fn forward_tape(graph: &Graph, pool: &Arc<Pool>, x: &Tensor) -> Result<(Tensor, GraphTape)> {
+    let batch = batch_of(graph, x)?;
+    let (y, saved) = forward(graph, pool, x, batch, true)?;
+    let out = Var::from_vec(y, (batch, out_size(graph)), x.device())?.into_inner();
+    Ok((out.clone(), GraphTape { graph: graph.clone(), saved, out, batch, pool: pool.clone() }))
+}
+
+/// The saved forward pass of a [`Graph`].
+pub(crate) struct GraphTape {
+    graph: Graph,
+    saved: Saved,
+    out: Tensor,
+    batch: usize,
+    pool: Arc<Pool>,
+}
+
+impl GraphTape {
+    pub fn backward(mut self, grads: &mut GradStore) -> Result<()> {
+        let Some(gout) = grads.remove(&self.out) else {
+            recycle(&self.pool, self.saved);
+            return Ok(());
+        };
+        let (graph, pool, batch) = (&self.graph, &*self.pool, self.batch);
+        let n = graph.nodes.len();
+        let mut g_of: Vec<Option<Vec<f32>>> = vec![None; n];
+        let mut g = pool.take(batch * out_size(graph));
+        with_f32(&gout.contiguous()?, |v| g.copy_from_slice(v))?;
+        g_of[n - 1] = Some(g);
+        let dev = self.out.device().clone();
+        // The output's value lives in the Var; put a copy where the loop expects it.
+        let mut yv = pool.take(batch * out_size(graph));
+        with_f32(&self.out, |v| yv.copy_from_slice(v))?;
+        self.saved.values[n - 1] = Some(yv);
+        for i in (1..n).rev() {
+            let Some(mut g) = g_of[i].take() else { continue };
+            let value = |j: usize| -> Result<&[f32]> {
+                match &self.saved.values[j] {
+                    Some(v) => Ok(v),
+                    None => bail!("tape graph: value of node {j} missing"),
+                }
+            };
+            match graph.nodes[i] {
+                Node::Input => {}
+                Node::Layer { layer, src } => {
+                    let l = &graph.layers[layer];
+                    let (o, k) = (l.out(), l.k());
+                    let db = act_backward(&mut g, value(i)?, l.act, o);
+                    let r = g.len() / o;
+                    let rows: &[f32] = match &self.saved.patches[i] {
+                        Some(p) => p,
+                        None => value(src)?,
+                    };
+                    let dw = matmul_new(o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
+                    if src > 0 {
+                        let mut dp = pool.take(r * k);
+                        match &self.saved.wrows[i] {
+                            Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(wr, k)),
+                            None => {
+                                with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(w, k)))?
+                            }
+                        }
+                        let dx = match l.geo {
+                            Some(geo) => {
+                                let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
+                                scatter_patches(&geo, batch, &dp, &mut dx);
+                                pool.put(dp);
+                                dx
+                            }
+                            None => dp,
+                        };
+                        add_into(pool, &mut g_of[src], dx);
+                    }
+                    let dw = match l.geo {
+                        Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
+                        None => dw,
+                    };
+                    accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), &dev)?)?;
+                    accumulate(grads, &l.bias, Tensor::from_vec(db, o, &dev)?)?;
+                    pool.put(g);
+                }
+                Node::Relu { src } => {
+                    g.iter_mut().zip(value(i)?).for_each(|(g, &y)| {
+                        if y <= 0.0 {
+                            *g = 0.0
+                        }
+                    });
+                    if src > 0 {
+                        add_into(pool, &mut g_of[src], g);
+                    }
+                }
+                Node::Add { a, b } => {
+                    if a > 0 {
+                        let mut ga = pool.take(g.len());
+                        ga.copy_from_slice(&g);
+                        add_into(pool, &mut g_of[a], ga);
+                    }
+                    if b > 0 {
+                        add_into(pool, &mut g_of[b], g);
+                    }
+                }
+                Node::MaxPool { src, .. } => {
+                    if src > 0 {
+                        let mut dx = pool.take(batch * graph.sizes[src]);
+                        dx.fill(0.0);
+                        let Some(arg) = &self.saved.argmax[i] else { bail!("tape graph: pooling winners missing") };
+                        for (&a, &v) in arg.iter().zip(&g) {
+                            dx[a as usize] += v;
+                        }
+                        add_into(pool, &mut g_of[src], dx);
+                    }
+                    pool.put(g);
+                }
+            }
+        }
+        g_of.into_iter().flatten().for_each(|v| pool.put(v));
+        recycle(pool, self.saved);
+        Ok(())
+    }
+}
