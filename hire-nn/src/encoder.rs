@@ -14,11 +14,12 @@
 //! ([`ConvImpl::Im2col`], matmul-only backward) or as candle's conv2d in NCHW
 //! ([`ConvImpl::Candle`]); both give the same outputs for the same weights.
 //!
-//! Every encoder but IMPALA is a plain stack (im2col convs, Linear layers); on CPU in f32 those
-//! train through [`Encoder::forward_tape`] and act through [`Encoder::infer`], the written-out
-//! passes of [`crate::tape`] (several times faster than candle's graph; a Nature-CNN PPO update
-//! of 256 frames went from 1.8 s to 0.2 s). [`Encoder::forward`] stays candle's graph (the
-//! oracle, and the path on other devices).
+//! On CPU in f32 every encoder trains through [`Encoder::forward_tape`] and acts through
+//! [`Encoder::infer`], the written-out passes of [`crate::tape`]: a chain of layers for the plain
+//! stacks, a small node graph for IMPALA. They are several times faster than candle's graph (a
+//! Nature-CNN PPO update of 256 frames went from 1.8 s to 0.2 s, an IMPALA one of 512 from 41 s
+//! to 2.8 s). [`Encoder::forward`] stays candle's graph: the oracle, and the path on other
+//! devices.
 
 use std::sync::Arc;
 

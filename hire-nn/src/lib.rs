@@ -9,8 +9,8 @@
 //!   `VarMap::save`/`load` round-trips through safetensors,
 //! - observation encoders for every preset ([`encoder`]), with the MiniGrid convolutions written
 //!   as im2col + matmul (candle's conv2d backward is the CPU bottleneck),
-//! - [`tape`]: the plain encoders' forward and backward written out on CPU (candle's graph costs
-//!   as much as the arithmetic for these small networks), with candle's graph as the oracle,
+//! - [`tape`]: the encoders' forward and backward written out on CPU (candle's graph costs as
+//!   much as the arithmetic for these small networks), with candle's graph as the oracle,
 //! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping.
 //!
 //! # Threads
