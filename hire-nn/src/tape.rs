@@ -376,8 +376,6 @@ struct Saved {
     out: Option<Vec<f32>>,
     /// Conv weight in patch-row order.
     wrows: Option<Vec<f32>>,
-    /// Rows of this layer's GEMM.
-    r: usize,
 }
 
 /// Forward pass of `layers` over `batch` inputs `x`; returns the output `(batch, O_last)` values
@@ -436,7 +434,7 @@ fn forward(layers: &[Layer], pool: &Pool, x: &Tensor, batch: usize, keep: bool) 
                 with_f32(x, |xs| v.copy_from_slice(&xs[..batch * k]))?;
                 rows_buf = Some(v);
             }
-            saved.push(Saved { rows: rows_buf, out: None, wrows, r });
+            saved.push(Saved { rows: rows_buf, out: None, wrows });
         } else {
             prev.into_iter().chain(rows_buf).chain(wrows).for_each(|b| pool.put(b));
         }
@@ -564,10 +562,9 @@ impl ChainTape {
         let mut g = self.pool.take(self.batch * self.layers[last].out());
         with_f32(&gout.contiguous()?, |v| g.copy_from_slice(v))?;
         drop(gout);
-        let dev = self.out.device().clone();
         for i in (0..self.layers.len()).rev() {
             let (l, s) = (&self.layers[i], &self.saved[i]);
-            let (o, k, r) = (l.out(), l.k(), s.r);
+            let o = l.out();
             let db = match &s.out {
                 Some(y) => act_backward(&mut g, y, l.act, o),
                 None => with_f32(&self.out, |y| act_backward(&mut g, y, l.act, o))?,
@@ -581,30 +578,10 @@ impl ChainTape {
                     None => bail!("tape: layer {i} input missing"),
                 },
             };
-            let dw = matmul_new(o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
-            if i > 0 {
-                let mut dp = self.pool.take(r * k);
-                match &s.wrows {
-                    Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(wr, k)),
-                    None => with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(w, k)))?,
-                }
-                let next = match l.geo {
-                    Some(geo) => {
-                        let mut dx = self.pool.take(self.batch * geo.h * geo.w * geo.c);
-                        scatter_patches(&geo, self.batch, &dp, &mut dx);
-                        self.pool.put(dp);
-                        dx
-                    }
-                    None => dp,
-                };
-                self.pool.put(std::mem::replace(&mut g, next));
+            let wrows = s.wrows.as_deref();
+            if let Some(dx) = layer_backward(l, &g, db, rows, wrows, self.batch, i > 0, &self.pool, grads)? {
+                self.pool.put(std::mem::replace(&mut g, dx));
             }
-            let dw = match l.geo {
-                Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
-                None => dw,
-            };
-            accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), &dev)?)?;
-            accumulate(grads, &l.bias, Tensor::from_vec(db, o, &dev)?)?;
         }
         self.pool.put(g);
         self.recycle();
@@ -616,6 +593,52 @@ impl ChainTape {
             s.rows.into_iter().chain(s.out).chain(s.wrows).for_each(|b| self.pool.put(b));
         }
     }
+}
+
+/// One layer's backward from `g`, the gradient of its output already through the activation
+/// (whose bias gradient `db` is): adds the weight and bias gradients to `grads` and, when
+/// `need_dx`, returns the gradient of the layer's input. `rows` are the layer's input rows
+/// (patches for a conv), `wrows` a conv's weight in patch-row order.
+fn layer_backward(
+    l: &Layer,
+    g: &[f32],
+    db: Vec<f32>,
+    rows: &[f32],
+    wrows: Option<&[f32]>,
+    batch: usize,
+    need_dx: bool,
+    pool: &Pool,
+    grads: &mut GradStore,
+) -> Result<Option<Vec<f32>>> {
+    let (o, k) = (l.out(), l.k());
+    let r = g.len() / o.max(1);
+    let dw = matmul_new(o, k, r, Mat::t(g, o), Mat::rows(rows, k));
+    let dx = if need_dx {
+        let mut dp = pool.take(r * k);
+        match wrows {
+            Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(wr, k)),
+            None => with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(w, k)))?,
+        }
+        Some(match l.geo {
+            Some(geo) => {
+                let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
+                scatter_patches(&geo, batch, &dp, &mut dx);
+                pool.put(dp);
+                dx
+            }
+            None => dp,
+        })
+    } else {
+        None
+    };
+    let dw = match l.geo {
+        Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
+        None => dw,
+    };
+    let dev = l.weight.device();
+    accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), dev)?)?;
+    accumulate(grads, &l.bias, Tensor::from_vec(db, o, dev)?)?;
+    Ok(dx)
 }
 
 /// Backward through candle's graph from `loss`, then through each tape.

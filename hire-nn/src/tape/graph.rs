@@ -14,8 +14,8 @@ use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var, bail};
 
 use super::{
-    Layer, Mat, Pool, accumulate, act_backward, bias_act, conv_weight_rows, conv_weight_unrows, gather_patches,
-    gemm_into, matmul, matmul_new, scatter_patches, set_len_written, with_f32,
+    Layer, Mat, Pool, act_backward, bias_act, conv_weight_rows, gather_patches, gemm_into, layer_backward,
+    set_len_written, with_f32,
 };
 
 /// One node; `src`, `a`, `b` index earlier nodes (node 0 is the input).
@@ -284,7 +284,6 @@ impl GraphTape {
         let mut g = pool.take(batch * out_size(graph));
         with_f32(&gout.contiguous()?, |v| g.copy_from_slice(v))?;
         g_of[n - 1] = Some(g);
-        let dev = self.out.device().clone();
         // The output's value lives in the Var; put a copy where the loop expects it.
         let mut yv = pool.take(batch * out_size(graph));
         with_f32(&self.out, |v| yv.copy_from_slice(v))?;
@@ -301,39 +300,15 @@ impl GraphTape {
                 Node::Input => {}
                 Node::Layer { layer, src } => {
                     let l = &graph.layers[layer];
-                    let (o, k) = (l.out(), l.k());
-                    let db = act_backward(&mut g, value(i)?, l.act, o);
-                    let r = g.len() / o;
+                    let db = act_backward(&mut g, value(i)?, l.act, l.out());
                     let rows: &[f32] = match &self.saved.patches[i] {
                         Some(p) => p,
                         None => value(src)?,
                     };
-                    let dw = matmul_new(o, k, r, Mat::t(&g, o), Mat::rows(rows, k));
-                    if src > 0 {
-                        let mut dp = pool.take(r * k);
-                        match &self.saved.wrows[i] {
-                            Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(wr, k)),
-                            None => {
-                                with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(&g, o), Mat::rows(w, k)))?
-                            }
-                        }
-                        let dx = match l.geo {
-                            Some(geo) => {
-                                let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
-                                scatter_patches(&geo, batch, &dp, &mut dx);
-                                pool.put(dp);
-                                dx
-                            }
-                            None => dp,
-                        };
+                    let wrows = self.saved.wrows[i].as_deref();
+                    if let Some(dx) = layer_backward(l, &g, db, rows, wrows, batch, src > 0, pool, grads)? {
                         add_into(pool, &mut g_of[src], dx);
                     }
-                    let dw = match l.geo {
-                        Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
-                        None => dw,
-                    };
-                    accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), &dev)?)?;
-                    accumulate(grads, &l.bias, Tensor::from_vec(db, o, &dev)?)?;
                     pool.put(g);
                 }
                 Node::Relu { src } => {
