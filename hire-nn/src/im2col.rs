@@ -28,35 +28,59 @@ impl Geometry {
         self.k * self.k * self.c + 1
     }
 
-    /// Visit every (patch row offset, input offset) pair of `C` contiguous values.
-    fn for_each(&self, batch: usize, f: impl FnMut(usize, usize)) {
-        self.for_each_rl(batch, self.row_len(), f)
-    }
-
-    /// As [`for_each`](Self::for_each) for patch rows of length `rl`.
-    fn for_each_rl(&self, batch: usize, rl: usize, mut f: impl FnMut(usize, usize)) {
+    /// Visit every `(row offset, input offset, len)` run of contiguous values of the im2col of
+    /// `batch` NHWC images with rows of `rl` values (the patch first, in `(dy, dx, c)` order): a
+    /// whole kernel row (`k * C` values) when it lies inside the image, else one pixel (`C`) at
+    /// a time. Runs on the zero padding come with input offset `None`.
+    fn for_each_run(&self, batch: usize, rl: usize, mut f: impl FnMut(usize, Option<usize>, usize)) {
         let g = *self;
+        let kc = g.k * g.c;
         for b in 0..batch {
             for oy in 0..g.ho {
                 for ox in 0..g.wo {
                     let row = ((b * g.ho + oy) * g.wo + ox) * rl;
+                    let x0 = (ox * g.stride) as isize - g.pad as isize;
+                    let inside = x0 >= 0 && x0 as usize + g.k <= g.w;
                     for dy in 0..g.k {
                         let iy = (oy * g.stride + dy) as isize - g.pad as isize;
                         if iy < 0 || iy >= g.h as isize {
+                            f(row + dy * kc, None, kc);
+                            continue;
+                        }
+                        let line = (b * g.h + iy as usize) * g.w;
+                        if inside {
+                            f(row + dy * kc, Some((line + x0 as usize) * g.c), kc);
                             continue;
                         }
                         for dx in 0..g.k {
-                            let ix = (ox * g.stride + dx) as isize - g.pad as isize;
-                            if ix < 0 || ix >= g.w as isize {
-                                continue;
-                            }
-                            let src = ((b * g.h + iy as usize) * g.w + ix as usize) * g.c;
-                            f(row + (dy * g.k + dx) * g.c, src);
+                            let ix = x0 + dx as isize;
+                            let src = (ix >= 0 && ix < g.w as isize).then(|| (line + ix as usize) * g.c);
+                            f(row + dy * kc + dx * g.c, src, g.c);
                         }
                     }
                 }
             }
         }
+    }
+
+    /// The im2col rows (`rl` values each, patch first) of `batch` NHWC images `x` into `dst`:
+    /// every patch value is written (padding as 0), columns past the patch are left alone.
+    pub(crate) fn gather(&self, batch: usize, rl: usize, x: &[f32], dst: &mut [f32]) {
+        self.for_each_run(batch, rl, |d, s, n| match s {
+            Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
+            None => dst[d..d + n].fill(0.0),
+        });
+    }
+
+    /// The adjoint of [`gather`](Self::gather): `dst` (NHWC, cleared first) gets the sum of the
+    /// patch values of `cols` that were read from each input value.
+    pub(crate) fn scatter_add(&self, batch: usize, rl: usize, cols: &[f32], dst: &mut [f32]) {
+        dst.fill(0.0);
+        self.for_each_run(batch, rl, |s, d, n| {
+            if let Some(d) = d {
+                dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v);
+            }
+        });
     }
 }
 
@@ -87,7 +111,7 @@ impl CustomOp1 for Im2col {
         let b = dims[0];
         let rl = g.row_len();
         let mut out = vec![0f32; b * g.ho * g.wo * rl];
-        g.for_each(b, |dst, src| out[dst..dst + g.c].copy_from_slice(&x[src..src + g.c]));
+        g.gather(b, rl, x, &mut out);
         out.chunks_exact_mut(rl).for_each(|r| r[rl - 1] = 1.0);
         Ok((CpuStorage::F32(out), Shape::from((b * g.ho * g.wo, rl))))
     }
@@ -116,9 +140,7 @@ impl CustomOp1 for Col2im {
         }
         let b = dims[0] / per;
         let mut out = vec![0f32; b * g.h * g.w * g.c];
-        g.for_each(b, |src, dst| {
-            out[dst..dst + g.c].iter_mut().zip(&cols[src..src + g.c]).for_each(|(o, v)| *o += v);
-        });
+        g.scatter_add(b, g.row_len(), cols, &mut out);
         Ok((CpuStorage::F32(out), Shape::from((b, g.h, g.w, g.c))))
     }
 }
@@ -131,7 +153,7 @@ fn patches(g: &Geometry, x: &[f32], dims: &[usize]) -> Result<(Vec<f32>, usize)>
     let b = dims[0];
     let rl = g.k * g.k * g.c;
     let mut out = vec![0f32; b * g.ho * g.wo * rl];
-    g.for_each_rl(b, rl, |dst, src| out[dst..dst + g.c].copy_from_slice(&x[src..src + g.c]));
+    g.gather(b, rl, x, &mut out);
     Ok((out, b * g.ho * g.wo))
 }
 
@@ -170,9 +192,7 @@ impl CustomOp1 for Unpatches {
         }
         let b = dims[0] / per;
         let mut out = vec![0f32; b * g.h * g.w * g.c];
-        g.for_each_rl(b, rl, |src, dst| {
-            out[dst..dst + g.c].iter_mut().zip(&cols[src..src + g.c]).for_each(|(o, v)| *o += v);
-        });
+        g.scatter_add(b, rl, cols, &mut out);
         Ok((CpuStorage::F32(out), Shape::from((b, g.h, g.w, g.c))))
     }
 }

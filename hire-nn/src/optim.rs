@@ -80,9 +80,9 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Res
     if coef < 1.0 {
         for v in vars {
             let Some(g) = grads.remove(v.as_tensor()) else { continue };
-            // In place only when no one else holds this gradient's storage.
+            // In place is safe: every gradient in the store is a fresh sum (candle's backprop
+            // and the tape both build a new tensor per accumulation), shared with nothing.
             let g = if g.device().is_cpu() && g.dtype() == DType::F32 && g.is_contiguous() {
-                let g = g.contiguous().hire()?;
                 g.inplace_op1(&Scale(coef as f32)).hire()?;
                 g
             } else {

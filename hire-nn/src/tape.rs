@@ -1,5 +1,5 @@
-//! Hand-written forward and backward passes for the plain encoders (im2col conv stacks and MLPs)
-//! on CPU in f32, outside candle's autograd.
+//! Hand-written forward and backward passes for the encoders on CPU in f32, outside candle's
+//! autograd: plain chains of layers (im2col conv stacks, MLPs) here, IMPALA in [`graph`].
 //!
 //! Why: for these small networks candle's graph costs as much as the arithmetic. Every gradient
 //! is accumulated into a freshly zeroed tensor, every op allocates its output (page faults on
@@ -57,8 +57,8 @@ impl Layer {
     }
 }
 
-/// Reusable f32 buffers. Stale contents are fine for every use but the two that add into or skip
-/// parts of a buffer (zero-padded patches, col2im), which clear it first.
+/// Reusable f32 buffers. Every use overwrites what it reads back (patches write their zero
+/// padding, col2im and max-pool gradients clear their buffer first), so stale contents are fine.
 #[derive(Default)]
 pub(crate) struct Pool(Mutex<Vec<Vec<f32>>>);
 
@@ -313,59 +313,14 @@ fn act_backward_plain(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f3
     db
 }
 
-/// Visit every `(patch row offset, input offset, len)` run of contiguous values of the bias-free
-/// im2col of `batch` NHWC images: a whole kernel row (`k * C` values) when it lies inside the
-/// image, else one pixel (`C`) at a time. Runs that fall on the zero padding come with input
-/// offset `None`.
-fn for_each_run(g: &Geometry, batch: usize, mut f: impl FnMut(usize, Option<usize>, usize)) {
-    let (rl, kc) = (g.k * g.k * g.c, g.k * g.c);
-    for b in 0..batch {
-        for oy in 0..g.ho {
-            for ox in 0..g.wo {
-                let row = ((b * g.ho + oy) * g.wo + ox) * rl;
-                let x0 = (ox * g.stride) as isize - g.pad as isize;
-                let inside = x0 >= 0 && x0 as usize + g.k <= g.w;
-                for dy in 0..g.k {
-                    let iy = (oy * g.stride + dy) as isize - g.pad as isize;
-                    if iy < 0 || iy >= g.h as isize {
-                        f(row + dy * kc, None, kc);
-                        continue;
-                    }
-                    let line = (b * g.h + iy as usize) * g.w;
-                    if inside {
-                        f(row + dy * kc, Some((line + x0 as usize) * g.c), kc);
-                        continue;
-                    }
-                    for dx in 0..g.k {
-                        let ix = x0 + dx as isize;
-                        if ix >= 0 && ix < g.w as isize {
-                            f(row + dy * kc + dx * g.c, Some((line + ix as usize) * g.c), g.c);
-                        } else {
-                            f(row + dy * kc + dx * g.c, None, g.c);
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst` (every value written).
 fn gather_patches(g: &Geometry, batch: usize, x: &[f32], dst: &mut [f32]) {
-    for_each_run(g, batch, |d, s, n| match s {
-        Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
-        None => dst[d..d + n].fill(0.0),
-    });
+    g.gather(batch, g.k * g.k * g.c, x, dst);
 }
 
 /// Scatter-add patch-row gradients back onto the NHWC input gradient `dst` (cleared first).
 fn scatter_patches(g: &Geometry, batch: usize, cols: &[f32], dst: &mut [f32]) {
-    dst.fill(0.0);
-    for_each_run(g, batch, |s, d, n| {
-        if let Some(d) = d {
-            dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v);
-        }
-    });
+    g.scatter_add(batch, g.k * g.k * g.c, cols, dst);
 }
 
 /// What one layer keeps for the backward pass.

@@ -236,7 +236,8 @@ fn out_size(graph: &Graph) -> usize {
 /// Inference through the graph (no backward pass kept), in chunks that bound the buffers.
 pub(crate) fn infer(graph: &Graph, pool: &Arc<Pool>, x: &Tensor) -> Result<Tensor> {
     let batch = batch_of(graph, x)?;
-    let per_row = graph.sizes.iter().copied().max().unwrap_or(1).max(1) * 4;
+    // Node values and the layers' patch buffers, whichever is largest.
+    let per_row = graph.sizes.iter().copied().max().unwrap_or(1).max(super::floats_per_row(&graph.layers));
     let chunk = (super::INFER_FLOATS / per_row).max(1);
     let o = out_size(graph);
     let mut out = Vec::with_capacity(batch * o);
