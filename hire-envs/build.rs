@@ -14,9 +14,9 @@ mod python {
     pub fn configure() {
         println!("cargo:rerun-if-env-changed=PYO3_PYTHON");
         // Without a RUNPATH the loader may pick another libpython3.11 (Debian's, prefix /usr),
-        // whose sys.prefix hides the venv's packages (rust-notes §4, gotcha 1).
+        // whose sys.prefix hides the venv's packages.
         pyo3_build_config::add_libpython_rpath_link_args();
-        // The venv is only detected when its bin/ is first on PATH (gotcha 2); bake the
+        // The venv is only detected when its bin/ is first on PATH; bake the
         // site-packages of the build interpreter in so the bridge can add it at start-up.
         let config = pyo3_build_config::get();
         let python = std::env::var("PYO3_PYTHON").ok().or_else(|| config.executable().map(String::from));

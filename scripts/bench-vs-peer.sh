@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole training loop, hire against the peer (the authors' PyTorch library in a CleanRL-style
-# loop, `peer_ppo_minigrid.py` from the project's shared bench folder), spec by spec in
+# loop, `peer_ppo_minigrid.py`, a script kept outside this repository), spec by spec in
 # alternating runs on MultiRoom-N6 (32 envs x 32 steps, minibatch 256, 'espeholt' networks, one
 # thread). Prints both SPS figures and their ratio per row, and the intrinsic-reward seconds over
 # the run (peer: irs.watch + irs.compute with its training; hire: reward compute + update).

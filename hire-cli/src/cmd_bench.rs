@@ -1,7 +1,9 @@
 //! `hire bench`: a fixed small budget per candidate, and where the time went.
 //!
 //! Rows: extrinsic only, every registered single reward, and HIRE-2/3/4 of each strategy. With
-//! `--peer` the run takes the shape of the authors' PyTorch peer benchmark (`shared/bench`):
+//! `--peer` the run takes the shape of the peer benchmark of the README's "Speed" section (the
+//! authors' PyTorch library, RLeXplore / rllte, in a CleanRL-style loop; its script is not in
+//! this repository):
 //! MultiRoom-N6, 32 envs x 32 steps, minibatch 256, the library's 'espeholt' encoder for the
 //! policy and every module (latent 128), no observation normalisation in the modules.
 

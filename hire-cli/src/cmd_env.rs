@@ -1,4 +1,6 @@
-//! `hire env verify <trace.jsonl>...` and `hire env render --env ID --seed S --out map.png`.
+//! `hire env verify <trace.jsonl>...`, `hire env render --env ID --seed S --out map.png`, and
+//! `hire env coverage --env ID`: what a uniform-random policy explores, the baseline of the
+//! `explore_cells` / `explore_states` metrics.
 
 use std::path::PathBuf;
 
@@ -33,6 +35,59 @@ pub enum EnvCommand {
         #[arg(long, default_value_t = 32)]
         tile: usize,
     },
+    /// Exploration of a uniform-random policy: distinct cells and states per episode (the
+    /// baseline an intrinsic-only run must beat), mean return and success rate.
+    Coverage {
+        #[arg(long)]
+        env: String,
+        /// Finished episodes to average over.
+        #[arg(long, default_value_t = 1000)]
+        episodes: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Envs stepped together (env `i` seeded `seed + i`).
+        #[arg(long, default_value_t = 16)]
+        num_envs: usize,
+    },
+}
+
+/// Mean per-episode statistics of a uniform-random policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RandomCoverage {
+    pub episodes: u64,
+    pub cells: f64,
+    pub states: f64,
+    pub ret: f64,
+    pub success: f64,
+}
+
+/// Step `env` with uniformly random actions (a seeded PCG stream) until `episodes` have ended.
+/// Errors if the env does not report coverage (only the native MiniGrid envs do).
+pub fn random_coverage(env: &mut dyn hire_core::VecEnv, episodes: u64, seed: u64) -> hire_core::Result<RandomCoverage> {
+    let n = env.num_envs();
+    let a = env.action_space().n as u32;
+    let mut rng = hire_ppo::rng::Pcg32::new(seed, 4);
+    env.reset(seed)?;
+    let (mut done, mut cells, mut states, mut ret, mut success) = (0u64, 0.0, 0.0, 0.0, 0.0);
+    let mut actions = vec![0u32; n];
+    while done < episodes {
+        actions.iter_mut().for_each(|x| *x = rng.below(a));
+        env.step(&actions)?;
+        for e in env.finished() {
+            let c = e.coverage.ok_or_else(|| {
+                hire_core::Error::Env("this env does not report coverage (native MiniGrid envs do)".into())
+            })?;
+            if done < episodes {
+                done += 1;
+                cells += f64::from(c.cells);
+                states += f64::from(c.states);
+                ret += e.ret;
+                success += f64::from(u8::from(e.success));
+            }
+        }
+    }
+    let k = episodes.max(1) as f64;
+    Ok(RandomCoverage { episodes, cells: cells / k, states: states / k, ret: ret / k, success: success / k })
 }
 
 pub fn run(a: EnvArgs) -> Result<(), Failure> {
@@ -62,6 +117,23 @@ pub fn run(a: EnvArgs) -> Result<(), Failure> {
             }
             hire_envs::render::render_env_png(&env, seed, tile, &out)?;
             say!("wrote {}", out.display());
+            Ok(())
+        }
+        EnvCommand::Coverage { env, episodes, seed, num_envs } => {
+            if episodes == 0 || num_envs == 0 {
+                return Err(Failure::usage("--episodes and --num-envs must be at least 1"));
+            }
+            let opts = hire_core::EnvOptions { num_envs, ..Default::default() };
+            let mut v = hire_core::registry::make_env(&env, &opts)?;
+            let c = random_coverage(v.as_mut(), episodes, seed)?;
+            say!(
+                "{env}: uniform-random policy over {} episodes: {:.2} cells, {:.2} states per episode; return {:.3}, success {:.3}",
+                c.episodes,
+                c.cells,
+                c.states,
+                c.ret,
+                c.success
+            );
             Ok(())
         }
     }

@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use clap::Args;
 use hire_core::{EnvOptions, registry};
 use hire_envs::render::{GifWriter, RgbImage};
-use hire_ppo::Trainer;
+use hire_ppo::Policy;
 
 use crate::Failure;
-use crate::cmd_run::{RunConfig, build};
+use crate::cmd_run::RunConfig;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -47,9 +47,10 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     if !ckpt.join("state.json").exists() {
         return Err(Failure::usage(format!("{} has no checkpoint (checkpoints/last)", a.dir.display())));
     }
-    let (env, hook) = build(&rc, rc.ppo.num_envs)?;
-    let mut trainer = Trainer::resume(&ckpt, env, Box::new(hook))?;
+    // Only the policy: the weights and the evaluation RNG, not the trainer (no optimiser, reward
+    // hook or replay of every training action).
     let mut env = registry::make_env(&rc.env, &EnvOptions { num_envs: 1, ..EnvOptions::default() })?;
+    let mut policy = Policy::load(&ckpt, &env.obs_space(), env.action_space().n)?;
     env.reset(a.seed.unwrap_or(rc.seed + 10_000))?;
 
     let mut gif: Option<GifWriter> = None;
@@ -69,7 +70,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
                 g.add_frame(&img)?;
             }
         }
-        let actions = trainer.act(env.obs(), a.greedy)?;
+        let actions = policy.act(env.obs(), a.greedy)?;
         env.step(&actions)?;
         steps += 1;
         if let Some(ep) = env.finished().first() {

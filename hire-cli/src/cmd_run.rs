@@ -114,14 +114,22 @@ fn toml_to_json(v: &toml::Value) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
 }
 
-/// A canonical, path-safe env name: `MiniGrid-DoorKey-8x8-v0` -> `DoorKey-8x8`.
-pub fn env_dir_name(id: &str) -> String {
-    let mut s = id.trim();
-    if s.len() > 9 && s[..9].eq_ignore_ascii_case("minigrid-") {
-        s = &s[9..];
+/// A canonical, path-safe env name: `MiniGrid-DoorKey-8x8-v0` -> `DoorKey-8x8` (the one function,
+/// shared with `hire sweep`, lives in hire-core).
+pub use hire_core::layout::env_dir_name;
+
+/// `num_envs * num_steps` (the rollout size) must fit in memory arithmetic: refuse sizes whose
+/// product overflows before PpoConfig multiplies them (`PpoConfig::batch_size` would overflow).
+fn check_rollout_size(what: &str, num_envs: u64, num_steps: u64) -> Result<(), Failure> {
+    match usize::try_from(num_envs).ok().zip(usize::try_from(num_steps).ok()) {
+        Some((n, t)) if n.checked_mul(t).is_some() => Ok(()),
+        _ => Err(usage(format!("{what}: num_envs x num_steps = {num_envs} x {num_steps} is too large"))),
     }
-    let s = s.strip_suffix("-v0").unwrap_or(s);
-    s.replace([':', '/', ' '], "_")
+}
+
+/// A non-negative TOML integer, if `v` is one.
+fn toml_count(v: &toml::Value) -> Option<u64> {
+    v.as_integer().and_then(|i| u64::try_from(i).ok())
 }
 
 /// Resolve everything from the command line; no env is stepped and nothing is written.
@@ -152,6 +160,9 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
             }
         }
         explicit_minibatch |= table.contains_key("minibatch_size");
+        let n = table.get("num_envs").and_then(toml_count).unwrap_or(ppo.num_envs as u64);
+        let t = table.get("num_steps").and_then(toml_count).unwrap_or(ppo.num_steps as u64);
+        check_rollout_size(&path.display().to_string(), n, t)?;
         let rest = toml::to_string(&table).map_err(usage)?;
         ppo = PpoConfig::from_toml_over(&ppo, &rest).map_err(|e| usage(format!("{}: {e}", path.display())))?;
     }
@@ -177,11 +188,22 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
             }
             _ => {
                 explicit_minibatch |= key == "minibatch_size";
+                if key == "num_envs" || key == "num_steps" {
+                    let count = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
+                        .ok()
+                        .and_then(|t| t.get("v").and_then(toml_count));
+                    if let Some(c) = count {
+                        let (n, t) =
+                            if key == "num_envs" { (c, ppo.num_steps as u64) } else { (ppo.num_envs as u64, c) };
+                        check_rollout_size(&format!("--set `{item}`"), n, t)?;
+                    }
+                }
                 ppo.set(key, value.trim())?;
             }
         }
     }
     if let Some(n) = a.num_envs {
+        check_rollout_size("--num-envs", n as u64, ppo.num_steps as u64)?;
         ppo.num_envs = n;
     }
     if let Some(b) = a.beta0 {
@@ -210,9 +232,11 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
     ppo.validate()?;
 
     // Each reward's full config: defaults with overrides, checked now.
+    // A config for a registered reward the spec does not use is allowed (a sweep passes one set of
+    // module settings to every spec); an unregistered name is a typo and an error.
     for (name, _) in reward_over.iter() {
         if !spec.rewards().iter().any(|r| r == name) {
-            return Err(usage(format!("config for reward `{name}` but the spec `{spec}` does not use it")));
+            registry::reward(name)?;
         }
     }
     let mut rewards = BTreeMap::new();
@@ -260,6 +284,9 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
     hire_report::write_atomic(path, text.as_bytes()).map_err(Failure::from)
 }
 
+/// What progress and final lines say instead of a return before the first episode ends.
+const NO_EPISODE: &str = "no episode finished yet";
+
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     last_line: Instant,
@@ -283,9 +310,14 @@ impl Progress {
 
     fn update(&mut self, r: &MetricsRecord, total: u64) {
         let sps = (r.global_step - self.start_step) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
-        let ret = r.return_mean.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());
-        let succ = r.success_rate.map(|x| format!("{:.0}%", 100.0 * x)).unwrap_or_else(|| "-".into());
-        let msg = format!("{} sps {sps:.0}  return {ret}  success {succ}  episodes {}", r.phase.name(), r.episodes);
+        let episodes = match (r.return_mean, r.success_rate) {
+            (Some(ret), succ) => {
+                let succ = succ.map(|x| format!("{:.0}%", 100.0 * x)).unwrap_or_else(|| "-".into());
+                format!("return {ret:.3}  success {succ}")
+            }
+            (None, _) => NO_EPISODE.to_string(),
+        };
+        let msg = format!("{} sps {sps:.0}  {episodes}  episodes {}", r.phase.name(), r.episodes);
         match &self.bar {
             Some(b) => {
                 b.set_position(r.global_step);
@@ -365,7 +397,7 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
         None => {
             let rc = resolve(&a)?;
             let spec = Spec::parse(&rc.spec)?;
-            let dir = a.out.join(env_dir_name(&rc.env)).join(spec.dir_name()).join(format!("seed{}", rc.seed));
+            let dir = hire_core::spec_run_dir(&a.out, &rc.env, &spec, rc.seed);
             if dir.exists() && !a.force {
                 return Err(usage(format!(
                     "{} already exists; pass --resume {} to continue it or --force to start over",
@@ -472,14 +504,17 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
         extra: BTreeMap::new(),
     };
     summary.write(&dir.join("summary.json"))?;
+    let episodes = match (ret, succ) {
+        (Some(r), Some(s)) => format!("return {r:.3}, success {s:.2}"),
+        (Some(r), None) => format!("return {r:.3}"),
+        (None, _) => NO_EPISODE.to_string(),
+    };
     let line = format!(
-        "{status}: {} on {} seed {}: {done} steps in {wall:.1} s ({:.0} sps), return {:.3}, success {:.2} -> {}",
+        "{status}: {} on {} seed {}: {done} steps in {wall:.1} s ({:.0} sps), {episodes} -> {}",
         rc.spec,
         rc.env,
         rc.seed,
         summary.sps,
-        summary.return_mean,
-        summary.success_rate,
         dir.display()
     );
     eprintln!("{line}");

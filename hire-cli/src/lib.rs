@@ -112,11 +112,13 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
     }
 }
 
-/// Entry point: parse `std::env::args`, run, print errors as one line on stderr.
+/// Entry point: parse `std::env::args`, run, print errors on stderr (one line; a spec error adds
+/// the spec and a caret under the problem).
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     hire_ppo::keep_freed_memory();
-    // candle sizes its thread pool from RAYON_NUM_THREADS on first use: set it before any work.
+    // candle's matmul reads RAYON_NUM_THREADS on every call, and rayon sizes its global pool from
+    // it once, on first use (hire-nn's crate docs): set it before any work.
     let threads = match &cli.command {
         Command::Run(a) => a.threads,
         _ => None,

@@ -292,3 +292,78 @@ fn sweep_then_report() {
     let md = std::fs::read_to_string(p.join("rep/report.md")).unwrap();
     assert!(md.contains("C(N,R)"), "{md}");
 }
+
+#[test]
+fn a_run_with_no_finished_episode_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    // 2 envs x 32 steps on a 16x16 room: a random walk cannot reach the far corner's goal.
+    let args = ["run", "extrinsic", "--env", "Empty-16x16", "--steps", "64", "--num-envs", "2", "--threads", "1"];
+    let o = hire(&args, tmp.path());
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let last = err.lines().rev().find(|l| l.contains(" -> ")).expect("final line");
+    assert!(last.contains("no episode finished yet"), "{err}");
+    assert!(!err.contains("NaN"), "{err}");
+    let progress = err.lines().find(|l| l.starts_with("step ")).expect("a progress line");
+    assert!(progress.contains("no episode finished yet"), "{err}");
+}
+
+#[test]
+fn eval_loads_the_policy_only_and_needs_no_action_log() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let dir = run_ok(&short("R", "Empty-5x5", 512), p);
+    let eval = |dir: &Path| {
+        let o = hire(&["eval", dir.to_str().unwrap(), "--episodes", "3"], p);
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        out
+    };
+    let before = eval(&dir);
+    assert!(before.contains("3 episodes"), "{before}");
+    // Without the replay log (and the optimiser state, and the reward hook's state) eval plays the same.
+    let ckpt = dir.join("checkpoints/last");
+    std::fs::remove_file(ckpt.join("actions.bin")).unwrap();
+    std::fs::remove_file(ckpt.join("optim.safetensors")).unwrap();
+    std::fs::remove_dir_all(ckpt.join("hook")).unwrap();
+    assert_eq!(eval(&dir), before);
+}
+
+#[test]
+fn sweep_finds_the_runs_of_a_full_minigrid_id_and_skips_them_when_resubmitted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let sweep = |extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--specs",
+            "extrinsic",
+            "--envs",
+            "MiniGrid-Empty-5x5-v0",
+            "--seeds",
+            "0",
+            "--steps",
+            "256",
+            "--out",
+            "S",
+        ];
+        args.extend_from_slice(extra);
+        args.extend(["--", "--num-envs", "8"]);
+        let o = hire(&args, p);
+        let (out, err) = text(&o);
+        (o.status.success(), out, err)
+    };
+    let (ok, out, err) = sweep(&[]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("1 runs: 1 done now, 0 skipped (already done), 0 failed"), "{out}\n{err}");
+    assert!(p.join("S/Empty-5x5/extrinsic/seed0/summary.json").is_file());
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("S/manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["runs"][0]["out_dir"], "S/Empty-5x5/extrinsic/seed0");
+    // Resubmitted: the finished run is skipped, locally and on Slurm.
+    let (ok, out, err) = sweep(&[]);
+    assert!(ok, "{out}\n{err}");
+    assert!(out.contains("1 runs: 0 done now, 1 skipped (already done), 0 failed"), "{out}");
+    let (ok, out, err) = sweep(&["--slurm"]);
+    assert!(!ok && err.contains("nothing to submit"), "{out}\n{err}");
+}

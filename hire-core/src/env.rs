@@ -15,6 +15,19 @@ pub struct EpisodeStats {
     pub length: u64,
     /// Whether the episode reached the task's goal.
     pub success: bool,
+    /// What the episode covered, where the env can tell (native MiniGrid); `None` elsewhere.
+    #[serde(default)]
+    pub coverage: Option<Coverage>,
+}
+
+/// Exploration of one episode, independent of the task's goal: how many distinct places, and
+/// distinct (place, carried object, door states) combinations, the agent was in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Coverage {
+    /// Distinct agent cells visited (the start cell included).
+    pub cells: u32,
+    /// Distinct (cell, carried object, state of every door) combinations visited.
+    pub states: u32,
 }
 
 /// A batch of `N` environments stepped together, with auto-reset in the same step.

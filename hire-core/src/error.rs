@@ -1,11 +1,14 @@
-//! One error type for the whole toolkit; each variant prints as one line.
+//! One error type for the whole toolkit; each variant prints as one line, except a spec error,
+//! whose line is followed by the spec and a caret under the offending character.
 
 use std::path::PathBuf;
 
-/// Errors of hire. `Display` is a single line saying what was wrong and how to fix it.
+/// Errors of hire. `Display` is one line saying what was wrong and how to fix it; only
+/// [`Error::Spec`] adds two more, the spec string and a `^` under the position it names.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A spec string that does not parse; `caret` is the rendered two-line pointer.
+    /// A spec string that does not parse: `message` (one line), then `caret`, the rendered two-line
+    /// pointer (the spec, then `^` under byte offset `pos`'s character), so three lines in all.
     #[error("{message}\n{caret}")]
     Spec { message: String, caret: String, pos: usize },
     /// Unknown reward, fusion or env name, with suggestions.

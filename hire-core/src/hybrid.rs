@@ -157,11 +157,6 @@ impl HybridReward {
         &self.spec
     }
 
-    /// Direct access to the modules (tests, benchmarks).
-    pub fn modules_mut(&mut self) -> &mut [Box<dyn IntrinsicReward>] {
-        &mut self.modules
-    }
-
     fn eval(node: &Node, parts: &[RewardMatrix], t0: u64) -> Result<RewardMatrix> {
         match node {
             Node::Leaf(i) => Ok(parts[*i].clone()),

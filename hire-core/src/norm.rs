@@ -1,4 +1,6 @@
-//! Normalisers shared by every reward module (rewards.md §2.3, §2.5 and §11).
+//! Normalisers shared by every reward module: each module has its own observation and reward
+//! normaliser, applied before fusion (the HIRE paper's per-module table; the RMS and Min-Max
+//! details against the authors' RLeXplore library are in the README's faithfulness table).
 
 use serde::{Deserialize, Serialize};
 
@@ -84,7 +86,8 @@ impl RunningMeanStd {
     }
 }
 
-/// Reward normalisation of a module (rewards.md §2.5 / §11).
+/// Reward normalisation of a module (the HIRE paper's per-module table; see the README's
+/// faithfulness table for the epsilons).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum RewardNorm {

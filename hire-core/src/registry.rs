@@ -122,13 +122,7 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
         Some(f) => (f.build)(id, opts),
         None => {
             let ids: Vec<String> = env_families().iter().flat_map(|f| (f.known_ids)()).collect();
-            // Compare bare names: `MiniGrid-` prefixes, `-v0` suffixes and `backend:` tags would
-            // otherwise dominate the distance.
-            let key = bare_env_name(id);
-            let mut scored: Vec<(usize, &str)> =
-                ids.iter().map(|c| (edit_distance(&key, &bare_env_name(c)), c.as_str())).collect();
-            scored.sort();
-            let near: Vec<&str> = scored.into_iter().take(3).map(|(_, c)| c).collect();
+            let near = closest_env_ids(id, &ids, 3);
             Err(Error::Unknown(if near.is_empty() {
                 format!("unknown env `{id}` (no env families are registered in this binary)")
             } else {
@@ -138,22 +132,58 @@ pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
     }
 }
 
-/// An env id without `backend:`, `MiniGrid-` and `-vN`, lower-cased.
-pub fn bare_env_name(id: &str) -> String {
+/// Up to `k` of `ids` closest to `query`, comparing bare names ([`bare_env_name`]): `MiniGrid-`
+/// prefixes, `-v0` suffixes and `backend:` tags would otherwise dominate the distance.
+pub fn closest_env_ids<'a>(query: &str, ids: &'a [String], k: usize) -> Vec<&'a str> {
+    let key = bare_env_name(query);
+    let mut scored: Vec<(usize, &str)> =
+        ids.iter().map(|c| (edit_distance(&key, &bare_env_name(c)), c.as_str())).collect();
+    scored.sort();
+    scored.dedup_by(|a, b| a.1 == b.1);
+    scored.into_iter().take(k).map(|(_, c)| c).collect()
+}
+
+/// An env id taken apart by [`env_id_parts`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EnvIdParts {
+    /// The `backend:` tag (`procgen`, `ale`, `gym`), lower-cased, if the id has one.
+    pub backend: Option<String>,
+    /// The rest, lower-cased, without a `MiniGrid-` prefix and without a `-vN` suffix.
+    pub body: String,
+    /// `N` of a `-vN` suffix.
+    pub version: Option<u32>,
+}
+
+/// The one env-id normaliser: `MiniGrid-DoorKey-8x8-v0` -> body `doorkey-8x8`, version 0;
+/// `ale:Phoenix` -> backend `ale`, body `phoenix`. Total over any string (never panics).
+/// (The directory of a run is [`crate::layout::env_dir_name`], which keeps the case.)
+pub fn env_id_parts(id: &str) -> EnvIdParts {
     let mut s = id.trim().to_ascii_lowercase();
-    if let Some((_, rest)) = s.split_once(':') {
+    let mut backend = None;
+    if let Some((tag, rest)) = s.split_once(':') {
+        backend = Some(tag.to_string());
         s = rest.to_string();
     }
     if let Some(rest) = s.strip_prefix("minigrid-") {
         s = rest.to_string();
     }
-    if let Some(pos) = s.rfind("-v")
-        && s[pos + 2..].chars().all(|c| c.is_ascii_digit())
-        && pos + 2 < s.len()
-    {
-        s.truncate(pos);
+    let mut version = None;
+    if let Some(pos) = s.rfind("-v") {
+        let digits = &s[pos + 2..];
+        if !digits.is_empty()
+            && digits.chars().all(|c| c.is_ascii_digit())
+            && let Ok(v) = digits.parse::<u32>()
+        {
+            version = Some(v);
+            s.truncate(pos);
+        }
     }
-    s
+    EnvIdParts { backend, body: s, version }
+}
+
+/// An env id without `backend:`, `MiniGrid-` and `-vN`, lower-cased ([`env_id_parts`]'s body).
+pub fn bare_env_name(id: &str) -> String {
+    env_id_parts(id).body
 }
 
 /// `a`, `b` or `c` rendering.

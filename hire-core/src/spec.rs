@@ -141,14 +141,18 @@ pub fn candidates(strategy: &str, n: usize, rewards: &[&str]) -> Vec<Spec> {
     }
 }
 
+/// Deepest nesting of strategy calls accepted (deeper input is an error, not a stack overflow).
+pub const MAX_NESTING: usize = 32;
+
 struct Parser<'a> {
     src: &'a str,
     pos: usize,
+    depth: usize,
 }
 
 impl<'a> Parser<'a> {
     fn new(src: &'a str) -> Self {
-        Self { src, pos: 0 }
+        Self { src, pos: 0, depth: 0 }
     }
 
     fn err(&self, pos: usize, message: impl Into<String>) -> Error {
@@ -193,7 +197,10 @@ impl<'a> Parser<'a> {
         if trimmed.eq_ignore_ascii_case("extrinsic") || trimmed.eq_ignore_ascii_case("none") {
             return Ok(Spec::Extrinsic);
         }
-        if trimmed.len() > 5 && trimmed[..5].eq_ignore_ascii_case("hire-") {
+        if let Some(prefix) = trimmed.get(..5)
+            && trimmed.len() > 5
+            && prefix.eq_ignore_ascii_case("hire-")
+        {
             let start = self.src.find(trimmed).unwrap_or(0);
             return self.parse_family(&trimmed[5..], start + 5);
         }
@@ -263,6 +270,10 @@ impl<'a> Parser<'a> {
         if self.peek() == Some('(') {
             let fusion = registry::find_fusion(name).ok_or_else(|| self.unknown_strategy(name, start))?;
             let open = self.pos;
+            if self.depth >= MAX_NESTING {
+                return Err(self.err(open, format!("strategy calls nest deeper than {MAX_NESTING} levels")));
+            }
+            self.depth += 1;
             self.pos += 1;
             let mut members: Vec<Member> = Vec::new();
             let mut member_pos: Vec<usize> = Vec::new();
@@ -299,6 +310,7 @@ impl<'a> Parser<'a> {
                     Some(c) => return Err(self.err(self.pos, format!("expected `,` or `)`, found `{c}`"))),
                 }
             }
+            self.depth -= 1;
             // A reward twice in one call is a mistake (it would only re-weight itself).
             for (i, m) in members.iter().enumerate() {
                 if let Spec::Reward(r) = &m.spec
@@ -475,6 +487,17 @@ mod tests {
         assert!(Spec::parse("S(0.5 N)").unwrap_err().to_string().contains("followed by `*`"));
         // Every message is one line followed by the two caret lines.
         assert_eq!(e.to_string().lines().count(), 3);
+    }
+
+    #[test]
+    fn multi_byte_input_and_deep_nesting_are_errors_not_panics() {
+        for bad in ["abcdé", "hireé", "HIRE-é", "hire-é3", "ééééé", "S(0.5*é)", "C(N,é)", "é(N)"] {
+            assert!(Spec::parse(bad).is_err(), "{bad}");
+        }
+        let deep = format!("{}N{}", "S(".repeat(10_000), ")".repeat(10_000));
+        assert!(Spec::parse(&deep).unwrap_err().to_string().contains("nest deeper"));
+        let ok = format!("{}N{}", "S(".repeat(MAX_NESTING), ")".repeat(MAX_NESTING));
+        assert!(Spec::parse(&ok).is_ok());
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! Reset (generation + first observation) times over seeds 0..N, as in the spec's §12 table:
+//! Reset (generation + first observation) times over seeds 0..N, as in the README's "Speed"
+//! section:
 //! `cargo run --release -p hire-envs --example reset_times -- MiniGrid-MultiRoom-N12-S10-v0 200`
 
 use std::time::Instant;

@@ -28,53 +28,28 @@
 //! ```
 
 pub mod minigrid;
-pub mod render;
 pub mod rng;
 
-mod bridge_stub;
+mod bridge_ids;
+mod bridge_registry;
 #[cfg(feature = "python")]
 pub mod gym;
 
-use hire_core::{EnvOptions, Error, Result, VecEnv};
+/// MiniGrid's renderer at its short path (the module is [`minigrid::render`]).
+pub use minigrid::render;
+
+use hire_core::{EnvOptions, Result, VecEnv};
 
 /// Builds any registered vector env by id (MiniGrid ids in any of their spellings:
 /// `MiniGrid-X-v0`, `X`, any case); an unknown id is an error naming the closest known ids.
 pub fn make(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
-    if let Some(f) = hire_core::registry::find_env_family(id) {
-        return (f.build)(id, opts);
-    }
-    let ids: Vec<String> = hire_core::registry::env_families().iter().flat_map(|f| (f.known_ids)()).collect();
-    let near = closest_ids(id, &ids, 3);
-    Err(Error::Unknown(if near.is_empty() {
-        format!("unknown env `{id}` (no env families are registered in this binary)")
-    } else {
-        format!(
-            "unknown env `{id}`; closest known ids: {} (`hire list envs` shows all)",
-            hire_core::registry::quote(&near)
-        )
-    }))
+    hire_core::registry::make_env(id, opts)
 }
 
-/// The id without its decorations (`MiniGrid-`, `-v0`, `backend:`), lower-cased, so that
-/// suggestions compare what the user actually typed differently.
-fn id_core(id: &str) -> String {
-    let s = id.trim().to_ascii_lowercase();
-    let s = s.strip_prefix("minigrid-").unwrap_or(&s);
-    let s = s.rsplit_once(':').map_or(s, |(_, rest)| rest);
-    match s.rfind("-v") {
-        Some(p) if s[p + 2..].chars().all(|c| c.is_ascii_digit()) && p + 2 < s.len() => s[..p].to_string(),
-        _ => s.to_string(),
-    }
-}
-
-/// Up to `k` known ids closest to `query` by edit distance of their cores.
+/// Up to `k` known ids closest to `query` by edit distance of their bare names
+/// ([`hire_core::registry::closest_env_ids`]: one env-id normaliser for the workspace).
 pub fn closest_ids<'a>(query: &str, ids: &'a [String], k: usize) -> Vec<&'a str> {
-    let q = id_core(query);
-    let mut v: Vec<(usize, &str)> =
-        ids.iter().map(|c| (hire_core::registry::edit_distance(&q, &id_core(c)), c.as_str())).collect();
-    v.sort();
-    v.dedup_by(|a, b| a.1 == b.1);
-    v.into_iter().take(k).map(|(_, c)| c).collect()
+    hire_core::registry::closest_env_ids(query, ids, k)
 }
 
 #[cfg(test)]

@@ -1,11 +1,11 @@
 //! A bit-exact port of the numpy random path MiniGrid uses:
 //! `Generator(PCG64(SeedSequence(seed)))` with `integers`, `shuffle` and `choice`.
 //!
-//! MiniGrid draws every random choice through this generator, so reproducing a Python layout
-//! from its seed needs the same bits in the same order. The port follows the pure-Python
-//! replica `np_rng_ref.py` of the conformance kit (itself checked against numpy): SeedSequence
-//! hashing, PCG64 XSL-RR 128/64, numpy's buffering of 32-bit halves, Lemire's bounded integers
-//! and masked-rejection shuffling.
+//! MiniGrid draws every random choice through this generator, so reproducing a Python layout from
+//! its seed needs the same bits in the same order. The port follows numpy's own algorithms (as
+//! transcribed into a pure-Python replica, checked against numpy 2.4, that is not part of this
+//! repository): SeedSequence hashing, PCG64 XSL-RR 128/64, numpy's buffering of 32-bit halves,
+//! Lemire's bounded integers and masked-rejection shuffling.
 
 /// One logged generator call, in the format of the traces' `rng_calls`
 /// (`[0, low, high, value]`, `[1, n, perm...]`, `[2, start, stop, value]`).
@@ -276,8 +276,8 @@ impl NpRng {
 mod tests {
     use super::*;
 
-    // Expected values computed with the conformance kit's `np_rng_ref.py`
-    // (checked there against numpy 2.4).
+    // Expected values computed with a pure-Python replica of numpy's generator (checked against
+    // numpy 2.4); the MiniGrid reference traces check the same streams end to end.
     #[test]
     fn seeding_matches_numpy() {
         let r = NpRng::new(0);

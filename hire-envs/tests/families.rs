@@ -58,7 +58,8 @@ fn ids_in_every_spelling() {
 
 #[test]
 fn multiroom_retries_match_the_python_counts() {
-    // Spec §8.2: seed 0 needs 775 attempts and seed 1 2 920 for MultiRoom-N12-S10.
+    // Farama MiniGrid 3.2's counts: seed 0 needs 775 attempts and seed 1 2 920 for
+    // MultiRoom-N12-S10.
     let mut env = MiniGridEnv::new("MultiRoom-N12-S10").unwrap();
     env.reset(Some(0)).unwrap();
     assert_eq!(env.multiroom_attempts(), 775);

@@ -101,9 +101,6 @@ hire_core::inventory::submit! {
     FusionEntry { code: "M", name: "maximum", summary: "the largest reward at each step", crate_name: env!("CARGO_PKG_NAME"), takes_weights: false, build: || Box::new(Maximum) }
 }
 
-/// Name the crate so its registrations are linked (see hire-core's linking rule).
-pub fn link() {}
-
 #[cfg(test)]
 mod tests {
     use super::*;

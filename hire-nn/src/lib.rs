@@ -14,8 +14,12 @@
 //! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping.
 //!
 //! # Threads
-//! candle's matmul reads `RAYON_NUM_THREADS` on every call; on the 2-core CI machines run with
-//! `RAYON_NUM_THREADS=1` (more threads make candle slower when the other core is busy).
+//! `RAYON_NUM_THREADS` is read in two places: candle's matmul and the [`tape`]'s GEMM read it on
+//! every call (`candle_core::utils::get_num_threads`; 1 means single-threaded, no pool at all),
+//! and with more than one the work runs on rayon's global pool, which rayon sizes from the same
+//! variable once, when it is first used. So set it before any tensor work and leave it. On the
+//! 2-core CI machines run with `RAYON_NUM_THREADS=1` (more threads make candle slower when the
+//! other core is busy).
 
 pub mod encoder;
 pub mod im2col;

@@ -37,7 +37,14 @@ fn bench(c: &mut Criterion) {
         let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
         let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
         let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
-        let coefs = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
+        let coefs = LossCoefs {
+            clip_coef: 0.1,
+            clip_vloss: true,
+            vf_clip: 0.1,
+            clipped_heads: 1,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+        };
         let mut g = c.benchmark_group(name);
         g.sample_size(10);
         // The fast path (written-out encoder backward where there is one) and, beside it, the

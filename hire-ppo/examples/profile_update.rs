@@ -29,7 +29,8 @@ fn main() {
     let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
     let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
     let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
-    let c = LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, ent_coef: 0.01, vf_coef: 0.5 };
+    let c =
+        LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, clipped_heads: 1, ent_coef: 0.01, vf_coef: 0.5 };
     let reps = if kind == EncoderKind::Impala { 2 } else { 20 };
     let mut best = f64::MAX;
     let (mut tf, mut tl, mut tb, mut ts, mut tcb) = (0.0, 0.0, 0.0, 0.0, 0.0);

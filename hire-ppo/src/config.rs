@@ -19,6 +19,32 @@ pub enum RewardMode {
     Extrinsic,
 }
 
+/// How the intrinsic reward reaches the policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mixing {
+    /// hire's default: the critic has a second value head for `beta_u * f(I)` with its own GAE
+    /// (`gamma_int`, returns continuing across episode ends unless `int_episodic`, value loss
+    /// unclipped), and the policy follows `c_ext * A_ext + c_int * A_int`, as RND (Burda et al.
+    /// 2019) and CleanRL's RND PPO do. Ending an episode then costs the agent no future bonus,
+    /// so the bonus no longer pays it to avoid the goal (see the README's faithfulness table).
+    #[default]
+    TwoHead,
+    /// The paper's eq. (2) literally: `r = ext_scale * E + beta_u * f(I)` before GAE, one value
+    /// head, returns cut at episode ends (`int_episodic`, `gamma_int`, `c_ext`, `c_int` unused).
+    Paper,
+}
+
+impl Mixing {
+    /// The name used in configs (`two-head`, `paper`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mixing::TwoHead => "two-head",
+            Mixing::Paper => "paper",
+        }
+    }
+}
+
 /// Training phase, recorded in every metrics line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -82,10 +108,12 @@ pub struct PpoConfig {
     pub mode: RewardMode,
     /// Multiplier of the extrinsic reward (the authors' MiniGrid runs used 100).
     pub ext_scale: f64,
-    /// Intrinsic returns cut at episode ends (true) or continuing across them (needs `two_head`).
+    /// How `beta_u * f(I)` reaches the policy: `two-head` (default) or the paper's one-head sum.
+    pub mixing: Mixing,
+    /// Two-head mixing: intrinsic returns cut at episode ends (true) or continuing across them
+    /// (false, the default, as RND).
     pub int_episodic: bool,
-    /// Separate value heads and GAE for extrinsic and intrinsic rewards.
-    pub two_head: bool,
+    /// Two-head mixing: discount of the intrinsic stream.
     pub gamma_int: f64,
     /// Advantage weights of the two-head critic: `c_ext * A_ext + c_int * A_int`.
     pub c_ext: f64,
@@ -118,7 +146,7 @@ impl PpoConfig {
     /// Preset names.
     pub const PRESETS: [&'static str; 4] = ["minigrid", "procgen", "ale5", "classic"];
 
-    /// The paper's MiniGrid column (clip 0.1 as the authors' MiniGrid runs, rewards.md §5.5).
+    /// The paper's MiniGrid column (clip 0.1 as the authors' MiniGrid runs in RLeXplore).
     pub fn minigrid() -> Self {
         Self {
             preset: "minigrid".into(),
@@ -145,8 +173,8 @@ impl PpoConfig {
             kappa: 0.0,
             mode: RewardMode::Mixed,
             ext_scale: 1.0,
-            int_episodic: true,
-            two_head: false,
+            mixing: Mixing::TwoHead,
+            int_episodic: false,
             gamma_int: 0.99,
             c_ext: 2.0,
             c_int: 1.0,
@@ -353,12 +381,6 @@ impl PpoConfig {
         if !self.ext_scale.is_finite() {
             return bad("ext_scale", "finite", self.ext_scale);
         }
-        if !self.int_episodic && !self.two_head {
-            return Err(Error::Config(
-                "`int_episodic = false` needs `two_head = true` (one value head cannot mix cut and uncut returns)"
-                    .into(),
-            ));
-        }
         if !self.network.eq_ignore_ascii_case("auto") && EncoderKind::from_name(&self.network).is_err() {
             return bad(
                 "network",
@@ -432,7 +454,6 @@ mod tests {
             ("num_envs", "0", "`num_envs` must be at least 1"),
             ("minibatch_size", "100000", "`minibatch_size` must be at most"),
             ("kappa", "1", "`kappa` must be in [0, 1)"),
-            ("int_episodic", "false", "`int_episodic = false` needs `two_head = true`"),
             ("network", "resnet", "`network` must be"),
         ];
         for (k, v, want) in cases {
@@ -441,6 +462,10 @@ mod tests {
             assert!(!e.contains('\n'), "{e}");
         }
         assert!(c.clone().set("mode", "both").is_err());
+        c.set("mixing", "paper").unwrap();
+        assert_eq!(c.mixing, Mixing::Paper);
+        let e = c.clone().set("mixing", "one-head").unwrap_err().to_string();
+        assert!(e.contains("two-head") && e.contains("paper") && !e.contains('\n'), "{e}");
     }
 
     #[test]

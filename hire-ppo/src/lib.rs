@@ -2,11 +2,17 @@
 //!
 //! The loop per update `u`: a rollout of `num_steps` over the vector env (one batched forward
 //! per step, actions sampled from our seeded RNG), `hook.watch` after every step, then
-//! `hook.compute(&rollout)`, the rewards `r = ext_scale * E + beta_u * f(I)` with
-//! `beta_u = beta0 * (1 - kappa)^u` **before** GAE (the authors' library adds them after GAE,
-//! which makes them inert), GAE, and `update_epochs` passes of shuffled minibatches with the
+//! `hook.compute(&rollout)`, the intrinsic stream `beta_u * f(I)` with
+//! `beta_u = beta0 * (1 - kappa)^u` mixed in **before** GAE (the authors' library adds it after
+//! GAE, which makes it inert), GAE, and `update_epochs` passes of shuffled minibatches with the
 //! clipped surrogate, clipped value loss, entropy bonus, global grad-norm clipping and Adam
 //! (eps 1e-5, linear learning-rate annealing).
+//!
+//! Mixing ([`Mixing`]): by default a second value head carries the intrinsic stream with its own
+//! GAE, not cut at episode ends, and the policy follows `c_ext * A_ext + c_int * A_int`, as RND;
+//! `mixing = "paper"` is the paper's eq. (2) literally, `r = ext_scale * E + beta_u * f(I)` in one
+//! head. With one head and a non-negative bonus an episode's end cuts off the bonus stream, so on
+//! sparse tasks the agent learns to avoid the goal (see docs/study-minigrid.md).
 //!
 //! Differences from CleanRL, each deliberate:
 //! - truncated episodes bootstrap from `V(final obs)` (CleanRL treats them as terminations;
@@ -33,17 +39,21 @@ pub mod config;
 pub mod gae;
 pub mod loss;
 pub mod metrics;
+pub mod policy;
 pub mod rng;
 pub mod trainer;
 
-pub use config::{Phase, PpoConfig, RewardMode};
+pub use config::{Mixing, Phase, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
+pub use policy::{Policy, load_policy};
 pub use trainer::Trainer;
 
-/// Set candle's compute threads. candle reads `RAYON_NUM_THREADS` on every matmul; call this
-/// at the very start of `main`, before any other thread exists (it writes the process
-/// environment). One thread is fastest on the 2-core machines (see rust-notes).
+/// Set candle's compute threads. candle's matmul (and hire-nn's tape) reads `RAYON_NUM_THREADS`
+/// on every call to choose between one thread and rayon's global pool, and rayon sizes that pool
+/// from it once, on first use (see hire-nn's crate docs); call this at the very start of `main`,
+/// before any other thread exists (it writes the process environment). One thread is fastest on
+/// the project's 2-core machines: candle's matmul pool spins, and the other core is busy.
 #[allow(unsafe_code)]
 pub fn set_threads(n: usize) {
     // SAFETY: documented precondition: called before other threads that could read the

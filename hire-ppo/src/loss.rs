@@ -2,6 +2,8 @@
 //! `loss = pg_loss - ent_coef * entropy + vf_coef * v_loss` with the clipped surrogate
 //! `pg_loss = mean(max(-A * ratio, -A * clip(ratio, 1 - c, 1 + c)))` and the clipped value loss
 //! `v_loss = 0.5 * mean(max((V - R)^2, (V_old + clip(V - V_old, -vc, vc) - R)^2))`.
+//! With two value heads only the extrinsic head's loss is clipped, as CleanRL's RND PPO: the
+//! intrinsic returns are large and drift, and a 0.1 clip would let that head move 0.1 an update.
 
 use candle_core::{D, DType, Result as CResult, Tensor};
 
@@ -9,8 +11,10 @@ use candle_core::{D, DType, Result as CResult, Tensor};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LossCoefs {
     pub clip_coef: f64,
+    /// Clip the value loss of the first `clipped_heads` heads (the extrinsic one).
     pub clip_vloss: bool,
     pub vf_clip: f64,
+    pub clipped_heads: usize,
     pub ent_coef: f64,
     pub vf_coef: f64,
 }
@@ -25,6 +29,28 @@ pub struct LossStats {
     pub approx_kl: f32,
     /// Fraction of samples with `|ratio - 1| > clip_coef`.
     pub clip_frac: f32,
+}
+
+impl LossStats {
+    /// Add another minibatch's statistics, field by field.
+    pub fn add(&mut self, o: &LossStats) {
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.clip_frac += o.clip_frac;
+    }
+
+    /// Every field divided by `n` (a sum of `n` minibatches into their mean).
+    pub fn divided(&self, n: f32) -> LossStats {
+        LossStats {
+            policy_loss: self.policy_loss / n,
+            value_loss: self.value_loss / n,
+            entropy: self.entropy / n,
+            approx_kl: self.approx_kl / n,
+            clip_frac: self.clip_frac / n,
+        }
+    }
 }
 
 /// Minibatch inputs (all on one device).
@@ -58,9 +84,16 @@ pub fn ppo_loss(x: &LossInput<'_>, c: &LossCoefs) -> CResult<(Tensor, LossStats)
     let pg_loss = pg1.maximum(&pg2)?.mean_all()?;
 
     let v_unclipped = (x.values - x.returns)?.sqr()?;
-    let v_per = if c.clip_vloss {
+    let heads = x.values.dim(1)?;
+    let clipped = if c.clip_vloss { c.clipped_heads.min(heads) } else { 0 };
+    let v_per = if clipped > 0 {
         let v_clipped = (x.old_values + (x.values - x.old_values)?.clamp(-c.vf_clip, c.vf_clip)?)?;
-        v_unclipped.maximum(&(v_clipped - x.returns)?.sqr()?)?
+        let v_max = v_unclipped.maximum(&(v_clipped - x.returns)?.sqr()?)?;
+        if clipped == heads {
+            v_max
+        } else {
+            Tensor::cat(&[v_max.narrow(1, 0, clipped)?, v_unclipped.narrow(1, clipped, heads - clipped)?], 1)?
+        }
     } else {
         v_unclipped
     };
@@ -113,7 +146,14 @@ mod tests {
         let values = t(&[1.5, 0.1], &[2, 1]);
         let old_values = t(&[1.0, 0.0], &[2, 1]);
         let returns = t(&[2.0, 1.0], &[2, 1]);
-        let c = LossCoefs { clip_coef: 0.2, clip_vloss: true, vf_clip: 0.2, ent_coef: 0.01, vf_coef: 0.5 };
+        let c = LossCoefs {
+            clip_coef: 0.2,
+            clip_vloss: true,
+            vf_clip: 0.2,
+            clipped_heads: 1,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+        };
         let input = LossInput {
             logits: &logits,
             values: &values,
@@ -155,7 +195,14 @@ mod tests {
         let dev = Device::Cpu;
         let logits = t(&[0.0, 0.0], &[1, 2]);
         let actions = Tensor::from_vec(vec![0u32], (1, 1), &dev).unwrap();
-        let c = LossCoefs { clip_coef: 0.2, clip_vloss: false, vf_clip: 0.2, ent_coef: 0.0, vf_coef: 1.0 };
+        let c = LossCoefs {
+            clip_coef: 0.2,
+            clip_vloss: false,
+            vf_clip: 0.2,
+            clipped_heads: 1,
+            ent_coef: 0.0,
+            vf_coef: 1.0,
+        };
         let (values, old, ret) = (t(&[3.0], &[1, 1]), t(&[0.0], &[1, 1]), t(&[1.0], &[1, 1]));
         let input = LossInput {
             logits: &logits,
@@ -171,6 +218,39 @@ mod tests {
         let (_, s) = ppo_loss(&input, &LossCoefs { clip_vloss: true, ..c }).unwrap();
         // clipped: max(4, (0.2 - 1)^2 = 0.64) = 4 -> the max keeps the pessimistic one
         assert!((s.value_loss - 2.0).abs() < 1e-6);
+    }
+
+    /// Two heads, one sample: the extrinsic head's loss is clipped, the intrinsic head's is not
+    /// (its gradient is the plain `V - R`), and the head losses add.
+    #[test]
+    fn two_heads_clip_only_the_extrinsic_value_loss() {
+        let dev = Device::Cpu;
+        let logits = t(&[0.0, 0.0], &[1, 2]);
+        let actions = Tensor::from_vec(vec![0u32], (1, 1), &dev).unwrap();
+        let c =
+            LossCoefs { clip_coef: 0.2, clip_vloss: true, vf_clip: 0.2, clipped_heads: 1, ent_coef: 0.0, vf_coef: 1.0 };
+        // Both heads moved 0.5 from old towards returns 2: clipped they would stand at 0.2.
+        let values = candle_core::Var::from_tensor(&t(&[0.5, 0.5], &[1, 2])).unwrap();
+        let (old, ret) = (t(&[0.0, 0.0], &[1, 2]), t(&[2.0, 2.0], &[1, 2]));
+        let adv = t(&[0.0], &[1]);
+        let old_logp = t(&[0.5f32.ln()], &[1]);
+        let input = LossInput {
+            logits: &logits,
+            values: values.as_tensor(),
+            actions: &actions,
+            old_logp: &old_logp,
+            advantages: &adv,
+            returns: &ret,
+            old_values: &old,
+        };
+        let (loss, s) = ppo_loss(&input, &c).unwrap();
+        // head 0: max(1.5^2, 1.8^2) = 3.24; head 1: 1.5^2 = 2.25 -> 0.5 * (3.24 + 2.25)
+        assert!((s.value_loss - 2.745).abs() < 1e-5, "{s:?}");
+        let g = loss.backward().unwrap().get(values.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
+        assert_eq!(g[0][0], 0.0, "the clipped head gets no gradient");
+        assert!((g[0][1] + 1.5).abs() < 1e-5, "{g:?}");
+        let (_, s) = ppo_loss(&input, &LossCoefs { clipped_heads: 2, ..c }).unwrap();
+        assert!((s.value_loss - 3.24).abs() < 1e-5, "{s:?}");
     }
 
     #[test]

@@ -51,6 +51,13 @@ pub struct MetricsRecord {
     pub return_median: Option<f64>,
     pub success_rate: Option<f64>,
     pub length_mean: Option<f64>,
+    /// Distinct agent cells per episode (mean over the window; native MiniGrid only): does the
+    /// agent explore at all, whatever the goal.
+    #[serde(default)]
+    pub explore_cells: Option<f64>,
+    /// Distinct (cell, carried object, door states) per episode (mean over the window).
+    #[serde(default)]
+    pub explore_states: Option<f64>,
     pub policy_loss: f32,
     pub value_loss: f32,
     pub entropy: f32,
@@ -121,6 +128,19 @@ impl EpisodeWindow {
         let len = self.recent.iter().map(|e| e.length as f64).sum::<f64>() / n;
         (Some(mean), Some(median), Some(success), Some(len))
     }
+
+    /// `(distinct cells, distinct states)` per episode, averaged over the window's episodes that
+    /// report coverage; `None` when none does.
+    pub fn coverage(&self) -> (Option<f64>, Option<f64>) {
+        let c: Vec<_> = self.recent.iter().filter_map(|e| e.coverage).collect();
+        if c.is_empty() {
+            return (None, None);
+        }
+        let n = c.len() as f64;
+        let cells = c.iter().map(|v| f64::from(v.cells)).sum::<f64>() / n;
+        let states = c.iter().map(|v| f64::from(v.states)).sum::<f64>() / n;
+        (Some(cells), Some(states))
+    }
 }
 
 /// Appends each record to `metrics.jsonl` and `metrics.csv` in a directory, flushing each line.
@@ -134,7 +154,7 @@ pub struct MetricsWriter {
     components: Vec<String>,
 }
 
-const FIXED: [&str; 19] = [
+const FIXED: [&str; 21] = [
     "update",
     "global_step",
     "phase",
@@ -144,6 +164,8 @@ const FIXED: [&str; 19] = [
     "return_median",
     "success_rate",
     "length_mean",
+    "explore_cells",
+    "explore_states",
     "policy_loss",
     "value_loss",
     "entropy",
@@ -236,6 +258,8 @@ impl MetricsWriter {
             opt(r.return_median),
             opt(r.success_rate),
             opt(r.length_mean),
+            opt(r.explore_cells),
+            opt(r.explore_states),
             r.policy_loss.to_string(),
             r.value_loss.to_string(),
             r.entropy.to_string(),
@@ -280,6 +304,8 @@ mod tests {
             return_median: None,
             success_rate: Some(1.0),
             length_mean: Some(4.0),
+            explore_cells: Some(7.5),
+            explore_states: None,
             policy_loss: 0.1,
             value_loss: 0.2,
             entropy: 1.9,
@@ -295,12 +321,27 @@ mod tests {
         }
     }
 
+    /// Coverage is averaged over the episodes that report it, and absent when none does.
+    #[test]
+    fn episode_window_averages_coverage() {
+        use hire_core::Coverage;
+        let mut w = EpisodeWindow::new(3);
+        w.push(EpisodeStats { env: 0, ret: 0.0, length: 2, success: false, coverage: None });
+        assert_eq!(w.coverage(), (None, None));
+        for (cells, states) in [(10, 12), (4, 4), (1, 2), (7, 9)] {
+            let coverage = Some(Coverage { cells, states });
+            w.push(EpisodeStats { env: 0, ret: 0.0, length: 2, success: false, coverage });
+        }
+        // The window holds the last three: (4, 4), (1, 2), (7, 9).
+        assert_eq!(w.coverage(), (Some(4.0), Some(5.0)));
+    }
+
     #[test]
     fn episode_window_keeps_the_last_100() {
         let mut w = EpisodeWindow::new(100);
         assert_eq!(w.summary(), (None, None, None, None));
         for i in 0..150 {
-            w.push(EpisodeStats { env: 0, ret: i as f64, length: 2, success: i % 2 == 0 });
+            w.push(EpisodeStats { env: 0, ret: i as f64, length: 2, success: i % 2 == 0, coverage: None });
         }
         let (mean, median, success, len) = w.summary();
         assert_eq!((w.len(), w.total), (100, 150));

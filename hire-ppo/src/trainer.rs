@@ -2,24 +2,24 @@
 //! shuffled minibatches, metrics; plus warm-up, phases and checkpoints.
 
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, argmax, sample_categorical};
-use crate::config::{Phase, PpoConfig, RewardMode};
+use crate::config::{Mixing, Phase, PpoConfig, RewardMode};
 use crate::gae::{GaeInput, gae, next_values};
 use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
 use crate::metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, Timing};
 use crate::rng::Pcg32;
+
+mod checkpoint;
+pub(crate) use checkpoint::FORMAT;
 use hire_core::space::ObsDtype;
 use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, VecEnv};
 use hire_nn::{Adam, AdamConfig, HireResultExt};
-
-/// Checkpoint format version (bumped on incompatible changes).
-const FORMAT: u32 = 1;
 
 /// Counters and RNG streams: everything besides networks that a resumed run needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,11 +43,23 @@ struct State {
     episodes: EpisodeWindow,
 }
 
-#[derive(Serialize, Deserialize)]
-struct CheckpointMeta {
-    format: u32,
-    config: PpoConfig,
-    state: State,
+/// One minibatch of rollout rows, as the loss takes it.
+struct Minibatch {
+    obs: Tensor,
+    actions: Tensor,
+    old_logp: Tensor,
+    advantages: Tensor,
+    returns: Tensor,
+    old_values: Tensor,
+}
+
+/// One reward stream of the critic (one value head): rewards `T x N`, discount, whether its
+/// returns end with the episode, and its weight in the policy's advantage.
+struct Stream {
+    rewards: Vec<f32>,
+    gamma: f32,
+    episodic: bool,
+    weight: f32,
 }
 
 /// PPO training of one agent on one vector env with one intrinsic-reward hook.
@@ -104,7 +116,8 @@ impl Trainer {
             1.0
         };
         let kind = cfg.encoder_kind(&space)?;
-        let heads = if cfg.two_head { 2 } else { 1 };
+        // Two-head mixing needs the second head only when there is an intrinsic reward at all.
+        let heads = if cfg.mixing == Mixing::TwoHead && !hook.is_extrinsic() { 2 } else { 1 };
         let device = hire_nn::device(hire_core::Device::Cpu)?;
         // Separate streams: weights, training (actions, shuffles), evaluation.
         let mut init_rng = Pcg32::new(cfg.seed, 1);
@@ -279,7 +292,7 @@ impl Trainer {
         let n_act = self.env.action_space().n;
         let u = self.st.update;
 
-        // Learning-rate annealing as CleanRL: frac = 1 - (iteration - 1) / num_iterations.
+        // Learning-rate annealing, as CleanRL: frac = 1 - (iteration - 1) / num_iterations.
         let lr = if self.cfg.anneal_lr {
             let done = u.saturating_sub(self.st.phase_start_update) as f64;
             self.cfg.lr * (1.0 - done / self.st.phase_updates as f64).max(0.0)
@@ -367,6 +380,7 @@ impl Trainer {
 
         let ev = explained_variance(&self.values, &returns, heads);
         let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
+        let (explore_cells, explore_states) = self.st.episodes.coverage();
         self.st.update += 1;
         time.total_s = t_all.elapsed().as_secs_f64();
         Ok(MetricsRecord {
@@ -379,6 +393,8 @@ impl Trainer {
             return_median,
             success_rate,
             length_mean,
+            explore_cells,
+            explore_states,
             policy_loss: stats.policy_loss,
             value_loss: stats.value_loss,
             entropy: stats.entropy,
@@ -394,15 +410,38 @@ impl Trainer {
         })
     }
 
-    /// Rewards per head (r = scale * E + beta * f(I) before GAE), then GAE per head.
-    /// Returns the combined advantages (`T*N`) and the returns (`T*N*heads`).
+    /// The critic's reward streams, one per value head. Paper mixing: one episodic stream
+    /// `ext_scale * E + beta * f(I)` (eq. 2). Two-head mixing: `ext_scale * E` (episodic) and
+    /// `beta * f(I)` (its own gamma, uncut across episodes unless `int_episodic`).
+    fn streams(&self, fused: Option<&[f32]>, beta: f32) -> Vec<Stream> {
+        let r = &self.rollout;
+        let ext_w = if self.st.mode == RewardMode::Intrinsic { 0.0 } else { self.cfg.ext_scale as f32 };
+        let ext = || r.rewards.iter().map(|&e| ext_w * e);
+        let intr = |k: usize| fused.map_or(0.0, |f| beta * f[k]);
+        let gamma = self.cfg.gamma as f32;
+        if self.agent.heads() == 1 {
+            let rewards = ext().enumerate().map(|(k, e)| e + intr(k)).collect();
+            return vec![Stream { rewards, gamma, episodic: true, weight: 1.0 }];
+        }
+        vec![
+            Stream { rewards: ext().collect(), gamma, episodic: true, weight: self.cfg.c_ext as f32 },
+            Stream {
+                rewards: (0..r.rewards.len()).map(intr).collect(),
+                gamma: self.cfg.gamma_int as f32,
+                episodic: self.cfg.int_episodic,
+                weight: self.cfg.c_int as f32,
+            },
+        ]
+    }
+
+    /// GAE per stream; returns the policy's advantages `sum_h weight_h * A_h` (`T*N`) and the
+    /// returns (`T*N*heads`).
     fn advantages(&self, fused: Option<&[f32]>, beta: f32) -> Result<(Vec<f32>, Vec<f32>)> {
         let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
         let r = &self.rollout;
-        let ext_w = if self.st.mode == RewardMode::Intrinsic { 0.0 } else { self.cfg.ext_scale as f32 };
-        let intr = |k: usize| fused.map_or(0.0, |f| beta * f[k]);
 
-        // Bootstrap values: V(s_T) for the last row, V(true final obs) for truncated steps.
+        // Truncation bootstrap: V(s_T) for the last row, V(true final obs) for truncated steps
+        // (CleanRL treats truncation as termination; `bootstrap_truncated = false` does too).
         let last = self.agent.values_host(&self.agent.input(self.env.obs(), n)?)?;
         let mut final_values = vec![0f32; t_len * n * heads];
         let trunc_rows: Vec<usize> = (0..t_len * n).filter(|&k| r.truncated[k] && !r.terminated[k]).collect();
@@ -428,36 +467,26 @@ impl Trainer {
 
         let mut adv = vec![0f32; t_len * n];
         let mut ret = vec![0f32; t_len * n * heads];
-        for h in 0..heads {
+        for (h, s) in self.streams(fused, beta).iter().enumerate() {
             let col = |v: &[f32]| -> Vec<f32> { v.iter().skip(h).step_by(heads).copied().collect() };
             let (values, last_h, final_h) = (col(&self.values), col(&last), col(&final_values));
-            // Head 0 carries everything (one head) or the extrinsic stream; head 1 the intrinsic one.
-            let (rewards, gamma, episodic): (Vec<f32>, f64, bool) = match (heads, h) {
-                (1, _) => ((0..t_len * n).map(|k| ext_w * r.rewards[k] + intr(k)).collect(), self.cfg.gamma, true),
-                (_, 0) => ((0..t_len * n).map(|k| ext_w * r.rewards[k]).collect(), self.cfg.gamma, true),
-                _ => ((0..t_len * n).map(intr).collect(), self.cfg.gamma_int, self.cfg.int_episodic),
-            };
+            // A non-episodic stream runs on into the next episode: no termination, no cut.
             let (terminal, cut, trunc): (&[bool], &[bool], &[bool]) =
-                if episodic { (&terminal_ext, &ended, trunc_boot) } else { (&no, &no, &no) };
+                if s.episodic { (&terminal_ext, &ended, trunc_boot) } else { (&no, &no, &no) };
             let nv = next_values(t_len, n, &values, &last_h, trunc, &final_h);
             let (a, rt) = gae(&GaeInput {
                 steps: t_len,
                 envs: n,
-                rewards: &rewards,
+                rewards: &s.rewards,
                 values: &values,
                 next_values: &nv,
                 terminal,
                 cut,
-                gamma: gamma as f32,
+                gamma: s.gamma,
                 lambda: self.cfg.gae_lambda as f32,
             });
-            let w = match (heads, h) {
-                (1, _) => 1.0,
-                (_, 0) => self.cfg.c_ext as f32,
-                _ => self.cfg.c_int as f32,
-            };
             for k in 0..t_len * n {
-                adv[k] += w * a[k];
+                adv[k] += s.weight * a[k];
                 ret[k * heads + h] = rt[k];
             }
         }
@@ -466,71 +495,42 @@ impl Trainer {
 
     /// `update_epochs` passes of shuffled minibatches; mean loss statistics and grad norm.
     fn optimise(&mut self, advantages: &[f32], returns: &[f32]) -> Result<(LossStats, f32)> {
-        let heads = self.agent.heads();
         let b = self.cfg.batch_size();
         let mb = self.cfg.minibatch_size;
-        let len = self.rollout.obs_len();
         let coefs = LossCoefs {
             clip_coef: self.cfg.clip_coef,
+            // Value clipping: the extrinsic head only (a second, intrinsic head is unclipped).
             clip_vloss: self.cfg.clip_vloss,
             vf_clip: self.cfg.vf_clip,
+            clipped_heads: 1,
             ent_coef: self.cfg.ent_coef,
             vf_coef: self.cfg.vf_coef,
         };
-        let dev = self.agent.device.clone();
         let mut inds: Vec<usize> = (0..b).collect();
         let (mut sum, mut grad_sum, mut count) = (LossStats::default(), 0f32, 0usize);
-        let obs = self.rollout.obs.as_ref();
         for _epoch in 0..self.cfg.update_epochs {
             self.st.rng.shuffle(&mut inds);
             let mut epoch_kl = 0f32;
             let mut epoch_n = 0usize;
             for chunk in inds.chunks(mb) {
-                let m = chunk.len();
-                let mut x = vec![0f32; m * len];
-                for (j, &k) in chunk.iter().enumerate() {
-                    obs.slice(k * len, (k + 1) * len)
-                        .to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
-                }
-                let x = self.agent.input_from_vec(x, m)?;
-                let mut adv: Vec<f32> = chunk.iter().map(|&k| advantages[k]).collect();
-                if self.cfg.norm_adv {
-                    normalize_advantages(&mut adv);
-                }
-                let gather_h = |v: &[f32]| -> Vec<f32> {
-                    chunk.iter().flat_map(|&k| v[k * heads..(k + 1) * heads].iter().copied()).collect()
-                };
-                let actions = Tensor::from_vec(
-                    chunk.iter().map(|&k| self.rollout.actions[k]).collect::<Vec<u32>>(),
-                    (m, 1),
-                    &dev,
-                )
-                .hire()?;
-                let old_logp =
-                    Tensor::from_vec(chunk.iter().map(|&k| self.logp[k]).collect::<Vec<f32>>(), m, &dev).hire()?;
-                let adv = Tensor::from_vec(adv, m, &dev).hire()?;
-                let ret = Tensor::from_vec(gather_h(returns), (m, heads), &dev).hire()?;
-                let old_v = Tensor::from_vec(gather_h(&self.values), (m, heads), &dev).hire()?;
-                let (logits, values, tape) = self.agent.forward_train(&x).hire()?;
+                let b = self.minibatch(chunk, advantages, returns)?;
+                let (logits, values, tape) = self.agent.forward_train(&b.obs).hire()?;
                 let input = LossInput {
                     logits: &logits,
                     values: &values,
-                    actions: &actions,
-                    old_logp: &old_logp,
-                    advantages: &adv,
-                    returns: &ret,
-                    old_values: &old_v,
+                    actions: &b.actions,
+                    old_logp: &b.old_logp,
+                    advantages: &b.advantages,
+                    returns: &b.returns,
+                    old_values: &b.old_values,
                 };
                 let (loss, s) = ppo_loss(&input, &coefs).hire()?;
                 if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
                     return Err(Error::NonFinite("PPO loss".into()));
                 }
+                // Global gradient-norm clipping, then Adam.
                 let gn = self.opt.backward_step_with(&loss, tape, Some(self.cfg.max_grad_norm))?;
-                sum.policy_loss += s.policy_loss;
-                sum.value_loss += s.value_loss;
-                sum.entropy += s.entropy;
-                sum.approx_kl += s.approx_kl;
-                sum.clip_frac += s.clip_frac;
+                sum.add(&s);
                 grad_sum += gn;
                 count += 1;
                 epoch_kl += s.approx_kl;
@@ -542,14 +542,36 @@ impl Trainer {
             }
         }
         let c = count.max(1) as f32;
-        let mean = LossStats {
-            policy_loss: sum.policy_loss / c,
-            value_loss: sum.value_loss / c,
-            entropy: sum.entropy / c,
-            approx_kl: sum.approx_kl / c,
-            clip_frac: sum.clip_frac / c,
+        Ok((sum.divided(c), grad_sum / c))
+    }
+
+    /// The rollout rows `rows` as one minibatch of tensors. Advantage normalisation happens
+    /// here, per minibatch (`norm_adv`), as CleanRL's ppo.py.
+    fn minibatch(&self, rows: &[usize], advantages: &[f32], returns: &[f32]) -> Result<Minibatch> {
+        let (m, heads, len) = (rows.len(), self.agent.heads(), self.rollout.obs_len());
+        let dev = &self.agent.device;
+        let obs = self.rollout.obs.as_ref();
+        let mut x = vec![0f32; m * len];
+        for (j, &k) in rows.iter().enumerate() {
+            obs.slice(k * len, (k + 1) * len).to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
+        }
+        let mut adv: Vec<f32> = rows.iter().map(|&k| advantages[k]).collect();
+        if self.cfg.norm_adv {
+            normalize_advantages(&mut adv);
+        }
+        let per_head = |v: &[f32]| -> Vec<f32> {
+            rows.iter().flat_map(|&k| v[k * heads..(k + 1) * heads].iter().copied()).collect()
         };
-        Ok((mean, grad_sum / c))
+        let actions: Vec<u32> = rows.iter().map(|&k| self.rollout.actions[k]).collect();
+        let old_logp: Vec<f32> = rows.iter().map(|&k| self.logp[k]).collect();
+        Ok(Minibatch {
+            obs: self.agent.input_from_vec(x, m)?,
+            actions: Tensor::from_vec(actions, (m, 1), dev).hire()?,
+            old_logp: Tensor::from_vec(old_logp, m, dev).hire()?,
+            advantages: Tensor::from_vec(adv, m, dev).hire()?,
+            returns: Tensor::from_vec(per_head(returns), (m, heads), dev).hire()?,
+            old_values: Tensor::from_vec(per_head(&self.values), (m, heads), dev).hire()?,
+        })
     }
 
     /// Actions for a batch of observations (`obs.len()` a multiple of one observation), greedy
@@ -568,88 +590,6 @@ impl Trainer {
                 (if greedy { argmax(row) } else { sample_categorical(row, self.st.eval_rng.uniform_f32()) }) as u32
             })
             .collect())
-    }
-
-    /// Write a checkpoint into `dir` atomically: everything goes into a temp dir next to it,
-    /// which then replaces `dir` by rename. Contents: `model.safetensors`, `optim.safetensors`,
-    /// `state.json` (config, counters, RNG streams, episode window), `actions.bin` (the env
-    /// replay log), `hook/` (the reward hook's own state).
-    pub fn save_checkpoint(&self, dir: &Path) -> Result<()> {
-        let name = dir.file_name().and_then(|s| s.to_str()).unwrap_or("checkpoint").to_string();
-        let parent = dir.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
-        let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-        if tmp.exists() {
-            std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        }
-        std::fs::create_dir_all(tmp.join("hook")).map_err(|e| Error::io(&tmp, e))?;
-        let model = tmp.join("model.safetensors");
-        self.agent
-            .varmap
-            .save(&model)
-            .map_err(|e| Error::Backend(format!("{}: {}", model.display(), hire_nn::candle_error(e))))?;
-        self.opt.save(&tmp.join("optim.safetensors"))?;
-        self.hook.save(&tmp.join("hook"))?;
-        let meta = CheckpointMeta { format: FORMAT, config: self.cfg.clone(), state: self.st.clone() };
-        let json = serde_json::to_string_pretty(&meta).map_err(|e| Error::Backend(e.to_string()))?;
-        let sp = tmp.join("state.json");
-        std::fs::write(&sp, json).map_err(|e| Error::io(&sp, e))?;
-        let ap = tmp.join("actions.bin");
-        let bytes: Vec<u8> = self.action_log.iter().flat_map(|a| a.to_le_bytes()).collect();
-        std::fs::write(&ap, bytes).map_err(|e| Error::io(&ap, e))?;
-        // Swap in: a directory cannot be renamed over a non-empty one, so move the old aside first.
-        if dir.exists() {
-            let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-            if old.exists() {
-                std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
-            }
-            std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
-            std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
-            std::fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
-        } else {
-            std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
-        }
-        Ok(())
-    }
-
-    /// Continue from a checkpoint written by [`save_checkpoint`](Self::save_checkpoint), with a
-    /// freshly built env and hook of the same kind. The env is brought back to its state by
-    /// resetting it with the recorded seed and replaying the recorded actions, so on CPU with
-    /// the same thread count the continued run equals the uninterrupted one.
-    pub fn resume(dir: &Path, env: Box<dyn VecEnv>, hook: Box<dyn RewardHook>) -> Result<Self> {
-        let sp = dir.join("state.json");
-        let text = std::fs::read_to_string(&sp).map_err(|e| Error::io(&sp, e))?;
-        let meta: CheckpointMeta =
-            serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", sp.display())))?;
-        if meta.format != FORMAT {
-            return Err(Error::Config(format!(
-                "{}: checkpoint format {} (this build reads {FORMAT})",
-                sp.display(),
-                meta.format
-            )));
-        }
-        let mut t = Self::new(meta.config, env, hook)?;
-        let model = dir.join("model.safetensors");
-        t.agent
-            .varmap
-            .load(&model)
-            .map_err(|e| Error::Backend(format!("{}: {}", model.display(), hire_nn::candle_error(e))))?;
-        t.opt.load(&dir.join("optim.safetensors"))?;
-        t.hook.load(&dir.join("hook"))?;
-        let ap = dir.join("actions.bin");
-        let bytes = std::fs::read(&ap).map_err(|e| Error::io(&ap, e))?;
-        t.action_log = bytes.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        t.st = meta.state;
-        if t.st.episode_start.len() != t.cfg.num_envs || !t.action_log.len().is_multiple_of(t.cfg.num_envs) {
-            return Err(Error::Config(format!("{}: checkpoint does not match {} envs", dir.display(), t.cfg.num_envs)));
-        }
-        if t.st.started {
-            t.env.reset(t.st.env_seed)?;
-            for chunk in t.action_log.chunks(t.cfg.num_envs) {
-                t.env.step(chunk)?;
-            }
-        }
-        Ok(t)
     }
 }
 

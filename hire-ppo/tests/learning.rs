@@ -5,7 +5,7 @@ mod common;
 
 use std::ops::ControlFlow;
 
-use hire_ppo::{MetricsRecord, PpoConfig, RewardMode, Trainer};
+use hire_ppo::{MetricsRecord, Mixing, PpoConfig, RewardMode, Trainer};
 
 /// Train until the last-100-episode mean return reaches `target` or `budget` steps pass;
 /// returns the best mean seen with at least 100 finished episodes, and the step it came at.
@@ -81,7 +81,7 @@ fn doorkey_5x5_reaches_0_8_within_500k_steps() {
 fn two_head_critic_with_count_bonus_reaches_0_9_on_empty_5x5_within_150k_steps() {
     let cfg = PpoConfig {
         mode: RewardMode::Mixed,
-        two_head: true,
+        mixing: Mixing::TwoHead,
         int_episodic: false,
         beta0: 0.25,
         ..small(3, "minigrid", 64)

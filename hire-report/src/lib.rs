@@ -6,7 +6,8 @@
 //! - [`report`]: read every `summary.json` under a runs directory and write per-env rankings,
 //!   strategy-level IQM with stratified-bootstrap intervals, top-candidate proportions, the
 //!   quantity-level comparison and SPS, as Markdown/CSV tables and PNG/SVG plots
-//!   ([`report::write_report`]).
+//!   ([`report::write_report`]), and learning curves from each run's `metrics.jsonl`
+//!   ([`curves`]).
 //! - [`scores`]: rliable aggregates of score matrices given directly ([`scores::score_report`]).
 //! - [`stats`]: the statistics themselves (IQM, mean, median, optimality gap, profiles, bootstrap).
 //!
@@ -30,7 +31,9 @@
 //! `$HIRE_FONT`, else DejaVu Sans / Liberation Sans at their usual system paths. Without a font
 //! the plots are drawn text-free and report.md says so; every plot has a table with its numbers.
 
+pub mod curves;
 mod fsutil;
+mod output;
 mod plot;
 pub mod report;
 pub mod scores;

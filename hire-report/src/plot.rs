@@ -230,6 +230,123 @@ impl Figure for LineChart {
     }
 }
 
+/// One line with a shaded band: `(x, y, band low, band high)` per point.
+#[derive(Debug, Clone)]
+pub struct BandSeries {
+    pub name: String,
+    pub color: RGBColor,
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// Lines with confidence bands (learning curves), the legend in a panel on the right. Each
+/// series is one SVG `<polyline>` 2 px wide (its line; axes and ticks are 1 px polylines) and one
+/// `<polygon>` (its band); the legend marks are rectangles.
+#[derive(Debug, Clone)]
+pub struct BandChart {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<BandSeries>,
+}
+
+const LEGEND_ROW: u32 = 18;
+
+impl BandChart {
+    fn legend_width(&self) -> u32 {
+        let longest = self.series.iter().map(|s| s.name.chars().count()).max().unwrap_or(4) as u32;
+        (48 + 8 * longest).min(420)
+    }
+
+    fn draw_legend<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
+        for (i, s) in self.series.iter().enumerate() {
+            let y = 44 + (LEGEND_ROW * i as u32) as i32;
+            area.draw(&Rectangle::new([(8, y - 3), (30, y + 3)], s.color.filled())).map_err(err)?;
+            area.draw(&Text::new(s.name.clone(), (36, y - 7), ("sans-serif", 13))).map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
+impl Figure for BandChart {
+    fn size(&self) -> (u32, u32) {
+        (820 + self.legend_width(), (80 + LEGEND_ROW * self.series.len() as u32).max(500))
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> std::result::Result<(), String> {
+        root.fill(&WHITE).map_err(err)?;
+        let (w, _) = root.dim_in_pixel();
+        let (plot_area, legend) = root.split_horizontally(w - self.legend_width());
+        let pts = || self.series.iter().flat_map(|s| s.points.iter());
+        let (x0, x1) = finite_range(pts().map(|p| p.0));
+        let (y0, y1) = finite_range(pts().flat_map(|p| [p.1, p.2, p.3]));
+        let mut builder = ChartBuilder::on(&plot_area);
+        builder.margin(14);
+        if text {
+            builder.caption(&self.title, ("sans-serif", 20)).x_label_area_size(40).y_label_area_size(60);
+        }
+        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
+        if text {
+            chart
+                .configure_mesh()
+                .x_desc(self.x_label.as_str())
+                .y_desc(self.y_label.as_str())
+                .x_label_formatter(&|x| short_number(*x, x1))
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+        } else {
+            chart.plotting_area().draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK)).map_err(err)?;
+        }
+        for s in self.series.iter().filter(|s| s.points.len() > 1) {
+            let band: Vec<(f64, f64)> =
+                s.points.iter().map(|p| (p.0, p.3)).chain(s.points.iter().rev().map(|p| (p.0, p.2))).collect();
+            chart.draw_series(std::iter::once(Polygon::new(band, s.color.mix(0.15).filled()))).map_err(err)?;
+        }
+        for s in &self.series {
+            let line = s.points.iter().map(|p| (p.0, p.1));
+            chart.draw_series(LineSeries::new(line, s.color.stroke_width(2))).map_err(err)?;
+        }
+        if text {
+            self.draw_legend(&legend)?;
+        }
+        root.present().map_err(err)
+    }
+}
+
+/// Axis labels for env steps, in the unit of the axis' end `top`: `1500000` -> `1.5M` on an axis
+/// to 10M, `20000` -> `20k` on an axis to 50k, plain below 10k.
+fn short_number(x: f64, top: f64) -> String {
+    let (v, unit) = if top >= 1e6 {
+        (x / 1e6, "M")
+    } else if top >= 1e4 {
+        (x / 1e3, "k")
+    } else {
+        (x, "")
+    };
+    if v == 0.0 {
+        return "0".into();
+    }
+    let s = format!("{v:.2}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    format!("{s}{unit}")
+}
+
+/// A colour of group `group` (a strategy), lighter or darker by the member's place `i` of `n`,
+/// so that the candidates of one strategy share a hue.
+pub fn shade(group: usize, i: usize, n: usize) -> RGBColor {
+    let RGBColor(r, g, b) = COLORS[group % COLORS.len()];
+    if n < 2 {
+        return RGBColor(r, g, b);
+    }
+    // -0.45 (towards black) .. 0.45 (towards white).
+    let t = 0.9 * i as f64 / (n - 1) as f64 - 0.45;
+    let mix = |c: u8| {
+        let c = c as f64;
+        (if t < 0.0 { c * (1.0 + t) } else { c + (255.0 - c) * t }).round() as u8
+    };
+    RGBColor(mix(r), mix(g), mix(b))
+}
+
 /// Render `fig` to `base.png` and `base.svg`; returns both paths.
 pub fn save(fig: &impl Figure, base: &Path, text: bool) -> Result<[PathBuf; 2]> {
     let (w, h) = fig.size();

@@ -17,7 +17,9 @@
 //!   that has fewer than k), and the best candidate per env;
 //! - the quantity-level comparison: HIRE-1..4 grouped by the number of fused rewards over all
 //!   strategies, IQM with intervals, per strategy, and the CDF of normalised run scores;
-//! - SPS by number of fused rewards (the compute-efficiency figure).
+//! - SPS by number of fused rewards (the compute-efficiency figure);
+//! - learning curves per env and per strategy from each run's `metrics.jsonl`, and the final
+//!   exploration counts in the ranking tables when the runs log them ([`crate::curves`]).
 //!
 //! # Normalisation
 //! Scores are normalised per env before aggregation across envs ([`Normalization`]). The default,
@@ -31,7 +33,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::curves;
 use crate::fsutil::write_atomic;
+use crate::output::{Table, Writer, ci, f, slug};
 use crate::plot::{self, Bar, BarChart, LineChart};
 use crate::stats::{self, ScoreMatrix, aggregate_intervals, std_err};
 use crate::{Error, Result};
@@ -131,6 +135,11 @@ pub struct ReportOptions {
     pub font: Option<PathBuf>,
     /// Draw text in plots (when a font is available).
     pub plot_text: bool,
+    /// Bootstrap repetitions at each point of a learning curve (kept below `reps`: a curve has
+    /// `curve_points` points per candidate).
+    pub curve_reps: usize,
+    /// Steps of a learning curve where runs must be interpolated (no shared update grid).
+    pub curve_points: usize,
 }
 
 impl Default for ReportOptions {
@@ -142,6 +151,8 @@ impl Default for ReportOptions {
             top_k: vec![1, 5, 10, 20],
             font: None,
             plot_text: true,
+            curve_reps: 2_000,
+            curve_points: 100,
         }
     }
 }
@@ -276,6 +287,12 @@ fn strategy_code(head: &str) -> String {
 /// Every summary under `DIR/<env>/<spec dir>/seed<S>/summary.json`, with warnings for files that
 /// do not parse. Errors only when the directory cannot be read or holds no summary at all.
 pub fn load_runs(dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>)> {
+    let (runs, warnings) = scan_runs(dir)?;
+    Ok((runs.into_iter().map(|(s, _)| s).collect(), warnings))
+}
+
+/// [`load_runs`] with each summary's run directory.
+fn scan_runs(dir: &Path) -> Result<(Vec<(RunSummary, PathBuf)>, Vec<String>)> {
     let mut runs = Vec::new();
     let mut warnings = Vec::new();
     for env_dir in sorted_dirs(dir)? {
@@ -293,7 +310,7 @@ pub fn load_runs(dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>)> {
                     continue;
                 }
                 match RunSummary::read(&path) {
-                    Ok(s) => runs.push(s),
+                    Ok(s) => runs.push((s, seed_dir)),
                     Err(e) => warnings.push(format!("skipped {e}")),
                 }
             }
@@ -322,9 +339,9 @@ fn sorted_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// One candidate in one env.
 #[derive(Debug, Clone)]
-struct Cand {
-    spec: String,
-    category: Category,
+pub(crate) struct Cand {
+    pub spec: String,
+    pub category: Category,
     arity: usize,
     seeds: Vec<u64>,
     scores: Vec<f64>,
@@ -342,17 +359,18 @@ impl Cand {
 
 /// One env: candidates ranked by mean final score (best first), and its normalisation.
 #[derive(Debug)]
-struct EnvData {
-    env: String,
-    ranked: Vec<Cand>,
+pub(crate) struct EnvData {
+    pub env: String,
+    pub ranked: Vec<Cand>,
     /// Candidates with no finite score (only SPS counts).
-    unscored: Vec<Cand>,
+    pub unscored: Vec<Cand>,
     lo: f64,
     hi: f64,
 }
 
 impl EnvData {
-    fn norm(&self, x: f64) -> f64 {
+    /// The score tables' normalisation of a score of this env.
+    pub fn norm(&self, x: f64) -> f64 {
         if self.hi > self.lo { (x - self.lo) / (self.hi - self.lo) } else { 0.0 }
     }
 }
@@ -412,80 +430,6 @@ fn group(runs: &[RunSummary], opts: &ReportOptions, warnings: &mut Vec<String>) 
     Ok(envs)
 }
 
-/// A table written as Markdown and CSV.
-struct Table {
-    headers: Vec<String>,
-    rows: Vec<Vec<String>>,
-}
-
-impl Table {
-    fn new(headers: &[&str]) -> Self {
-        Table { headers: headers.iter().map(|h| h.to_string()).collect(), rows: Vec::new() }
-    }
-
-    fn markdown(&self) -> String {
-        let esc = |s: &str| s.replace('|', "\\|");
-        let mut s = format!("| {} |\n", self.headers.iter().map(|h| esc(h)).collect::<Vec<_>>().join(" | "));
-        s.push_str(&format!("|{}\n", " --- |".repeat(self.headers.len())));
-        for r in &self.rows {
-            s.push_str(&format!("| {} |\n", r.iter().map(|c| esc(c)).collect::<Vec<_>>().join(" | ")));
-        }
-        s
-    }
-
-    fn csv(&self) -> String {
-        let field = |s: &str| {
-            let s = s.replace("**", "");
-            if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s }
-        };
-        let line = |r: &[String]| r.iter().map(|c| field(c)).collect::<Vec<_>>().join(",") + "\n";
-        let mut s = line(&self.headers);
-        for r in &self.rows {
-            s.push_str(&line(r));
-        }
-        s
-    }
-}
-
-struct Writer<'a> {
-    out: &'a Path,
-    files: Vec<PathBuf>,
-    text: bool,
-}
-
-impl Writer<'_> {
-    /// `tables/NAME.md` (with a title) and `tables/NAME.csv`; returns the Markdown table.
-    fn table(&mut self, name: &str, title: &str, t: &Table) -> Result<String> {
-        let md = t.markdown();
-        let md_path = self.out.join("tables").join(format!("{name}.md"));
-        let csv_path = self.out.join("tables").join(format!("{name}.csv"));
-        write_atomic(&md_path, format!("# {title}\n\n{md}").as_bytes())?;
-        write_atomic(&csv_path, t.csv().as_bytes())?;
-        self.files.push(md_path);
-        self.files.push(csv_path);
-        Ok(md)
-    }
-
-    fn plot(&mut self, name: &str, fig: &impl plot::Figure) -> Result<()> {
-        let files = plot::save(fig, &self.out.join("plots").join(name), self.text)?;
-        self.files.extend(files);
-        Ok(())
-    }
-}
-
-fn f(x: f64) -> String {
-    if x.is_finite() { format!("{x:.4}") } else { "n/a".into() }
-}
-
-fn ci(i: (f64, f64)) -> String {
-    format!("[{}, {}]", f(i.0), f(i.1))
-}
-
-/// A file-name-safe form of an env id.
-fn slug(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' }).collect()
-}
-
 /// Normalised run scores of the candidates selected by `pick`, one task per env that has any.
 fn matrix(envs: &[EnvData], pick: impl Fn(&Cand) -> bool) -> Option<(ScoreMatrix, usize, usize)> {
     let mut tasks = Vec::new();
@@ -504,18 +448,64 @@ fn matrix(envs: &[EnvData], pick: impl Fn(&Cand) -> bool) -> Option<(ScoreMatrix
     ScoreMatrix::from_tasks(tasks).ok().map(|m| (m, cands.len(), runs))
 }
 
+/// What every section of the report reads.
+struct Ctx<'a> {
+    envs: &'a [EnvData],
+    /// The categories with a scored candidate, in display order.
+    categories: Vec<Category>,
+    opts: &'a ReportOptions,
+}
+
 /// Read every run under `runs_dir` and write the report into `out_dir`.
 pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
-    if opts.reps == 0 {
+    if opts.reps == 0 || opts.curve_reps == 0 {
         return Err(Error::Invalid("the bootstrap needs at least one repetition".into()));
     }
-    let (runs, mut warnings) = load_runs(runs_dir)?;
-    let envs = group(&runs, opts, &mut warnings)?;
+    let (runs, mut warnings) = scan_runs(runs_dir)?;
+    let summaries: Vec<RunSummary> = runs.iter().map(|(s, _)| s.clone()).collect();
+    let envs = group(&summaries, opts, &mut warnings)?;
+    let metrics = curves::load(&runs, &mut warnings);
     let font = if opts.plot_text { plot::init_font(opts.font.as_deref()) } else { None };
     let mut w = Writer { out: out_dir, files: Vec::new(), text: font.is_some() };
-    let mut md = String::new();
     let n_cands: BTreeSet<&str> =
         envs.iter().flat_map(|e| e.ranked.iter().chain(&e.unscored).map(|c| c.spec.as_str())).collect();
+    let mut categories: Vec<Category> = envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.category.clone())).collect();
+    categories.sort();
+    categories.dedup();
+    let ctx = Ctx { envs: &envs, categories, opts };
+    let mut md = header(&summaries, runs_dir, &envs, n_cands.len(), opts, font.is_some());
+    md.push_str(&strategy_section(&mut w, &ctx)?);
+    md.push_str(&top_k_section(&mut w, &ctx)?);
+    md.push_str(&best_section(&mut w, &ctx)?);
+    md.push_str(&quantity_section(&mut w, &ctx)?);
+    md.push_str(&sps_section(&mut w, &ctx)?);
+    md.push_str(&rankings_section(&mut w, &ctx, curves::explore_finals(&metrics).as_ref(), &mut warnings)?);
+    md.push_str(&curves::section(&mut w, &envs, &ctx.categories, &metrics, runs.len(), opts)?);
+    md.push_str(&warnings_section(&warnings));
+    let report = out_dir.join("report.md");
+    write_atomic(&report, md.as_bytes())?;
+    w.files.push(report.clone());
+    Ok(ReportSummary {
+        report,
+        files: w.files,
+        runs: runs.len(),
+        envs: envs.len(),
+        candidates: n_cands.len(),
+        warnings,
+        font,
+    })
+}
+
+/// Title, what was read, and how scores and intervals are made.
+fn header(
+    runs: &[RunSummary],
+    runs_dir: &Path,
+    envs: &[EnvData],
+    n_cands: usize,
+    opts: &ReportOptions,
+    text: bool,
+) -> String {
+    let mut md = String::new();
     let seeds: BTreeSet<u64> = runs.iter().map(|r| r.seed).collect();
     md.push_str("# hire report\n\n");
     md.push_str(&format!(
@@ -523,7 +513,7 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         runs.len(),
         runs_dir.display(),
         envs.len(),
-        n_cands.len(),
+        n_cands,
         seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
     ));
     md.push_str("Final score = `return_mean` of a run (mean return over its last 100 episodes). ");
@@ -536,14 +526,14 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         " Intervals: 95% percentile intervals of the stratified bootstrap (runs resampled within each env), {} repetitions, seed {}; IQM = 25% trimmed mean over all runs x envs (rliable 1.2).\n\n",
         opts.reps, opts.seed
     ));
-    if font.is_none() {
+    if !text {
         md.push_str("Plots are drawn without text (no font was found: set `HIRE_FONT` to a .ttf file); their labels are in the tables beside them.\n\n");
     }
+    md
+}
 
-    // Strategy level.
-    let mut categories: Vec<Category> = envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.category.clone())).collect();
-    categories.sort();
-    categories.dedup();
+/// Strategy-level IQM of normalised scores, table and bar chart.
+fn strategy_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
     let mut t = Table::new(&[
         "strategy",
         "candidates",
@@ -557,9 +547,9 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         "optimality gap",
     ]);
     let mut bars = Vec::new();
-    for (ci_idx, cat) in categories.iter().enumerate() {
-        let Some((m, nc, nr)) = matrix(&envs, |c| &c.category == cat) else { continue };
-        let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+    for (ci_idx, cat) in ctx.categories.iter().enumerate() {
+        let Some((m, nc, nr)) = matrix(ctx.envs, |c| &c.category == cat) else { continue };
+        let (p, iv) = aggregate_intervals(&m, ctx.opts.reps, ctx.opts.seed)?;
         t.rows.push(vec![
             cat.label(),
             nc.to_string(),
@@ -574,7 +564,7 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         ]);
         bars.push(Bar { label: cat.label(), value: p.iqm, interval: Some(iv[0]), color: ci_idx });
     }
-    md.push_str("## Strategy level (IQM of normalised scores)\n\n");
+    let mut md = String::from("## Strategy level (IQM of normalised scores)\n\n");
     md.push_str("Each strategy pools its fused candidates (HIRE-2..4); Baseline = single rewards, Extrinsic = no intrinsic reward.\n\n");
     md.push_str(&w.table("strategy-iqm", "Strategy-level IQM", &t)?);
     w.plot(
@@ -582,31 +572,24 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         &BarChart { title: "Strategy-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
     )?;
     md.push_str("\n![strategy-level IQM](plots/strategy-iqm.png) ([SVG](plots/strategy-iqm.svg), [CSV](tables/strategy-iqm.csv))\n\n");
+    Ok(md)
+}
 
-    // Top-k proportions.
-    let mut t =
-        Table::new(
-            &[
-                &["top"][..],
-                &categories
-                    .iter()
-                    .map(|c| c.label())
-                    .collect::<Vec<_>>()
-                    .iter()
-                    .map(String::as_str)
-                    .collect::<Vec<_>>()[..],
-            ]
-            .concat(),
-        );
-    for &k in &opts.top_k {
+/// Share of each strategy among the top k candidates of every env.
+fn top_k_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
+    let labels: Vec<String> = ctx.categories.iter().map(|c| c.label()).collect();
+    let mut headers = vec!["top"];
+    headers.extend(labels.iter().map(String::as_str));
+    let mut t = Table::new(&headers);
+    for &k in &ctx.opts.top_k {
         if k == 0 {
             continue;
         }
-        let mut counts = vec![0usize; categories.len()];
+        let mut counts = vec![0usize; ctx.categories.len()];
         let mut total = 0;
-        for e in &envs {
+        for e in ctx.envs {
             for c in e.ranked.iter().take(k) {
-                if let Some(i) = categories.iter().position(|x| x == &c.category) {
+                if let Some(i) = ctx.categories.iter().position(|x| x == &c.category) {
                     counts[i] += 1;
                 }
                 total += 1;
@@ -620,14 +603,17 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         }));
         t.rows.push(row);
     }
-    md.push_str("## Proportion of each strategy in the top candidates\n\n");
+    let mut md = String::from("## Proportion of each strategy in the top candidates\n\n");
     md.push_str("Per env the candidates are ranked by mean final score; a cell is the share of a strategy among the top k of every env (its count over all envs / (k x envs); an env with fewer than k candidates contributes all of them). Highest in bold.\n\n");
     md.push_str(&w.table("top-candidates", "Proportion of each strategy in the top candidates", &t)?);
     md.push_str("\n([CSV](tables/top-candidates.csv))\n\n");
+    Ok(md)
+}
 
-    // Best per env.
+/// The best candidate of each env.
+fn best_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
     let mut t = Table::new(&["env", "best candidate", "strategy", "mean", "se", "seeds"]);
-    for e in &envs {
+    for e in ctx.envs {
         if let Some(c) = e.ranked.first() {
             t.rows.push(vec![
                 e.env.clone(),
@@ -639,18 +625,23 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
             ]);
         }
     }
-    md.push_str("## Best candidate per env\n\n");
+    let mut md = String::from("## Best candidate per env\n\n");
     md.push_str(&w.table("best-candidates", "Best candidate per env", &t)?);
     md.push_str("\n([CSV](tables/best-candidates.csv))\n\n");
+    Ok(md)
+}
 
-    // Quantity level.
-    let max_arity = envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.arity)).max().unwrap_or(0);
+/// HIRE-1..4 by number of fused rewards: overall, per strategy, and the CDF of run scores.
+fn quantity_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
+    let max_arity = ctx.envs.iter().flat_map(|e| e.ranked.iter().map(|c| c.arity)).max().unwrap_or(0);
     let mut t = Table::new(&["quantity", "candidates", "envs", "runs", "IQM", "IQM 95% CI", "mean", "median"]);
     let mut bars = Vec::new();
     let mut groups: Vec<(usize, Vec<f64>)> = Vec::new();
     for n in 1..=max_arity {
-        let Some((m, nc, nr)) = matrix(&envs, |c| c.arity == n && c.category != Category::Extrinsic) else { continue };
-        let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+        let Some((m, nc, nr)) = matrix(ctx.envs, |c| c.arity == n && c.category != Category::Extrinsic) else {
+            continue;
+        };
+        let (p, iv) = aggregate_intervals(&m, ctx.opts.reps, ctx.opts.seed)?;
         t.rows.push(vec![
             format!("HIRE-{n}"),
             nc.to_string(),
@@ -664,27 +655,35 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         bars.push(Bar { label: format!("HIRE-{n}"), value: p.iqm, interval: Some(iv[0]), color: n - 1 });
         groups.push((n, m.flat()));
     }
-    md.push_str("## Quantity level (HIRE-1..4 by number of fused rewards)\n\n");
+    let mut md = String::from("## Quantity level (HIRE-1..4 by number of fused rewards)\n\n");
     md.push_str(&w.table("quantity", "Quantity-level IQM", &t)?);
     w.plot(
         "quantity-iqm",
         &BarChart { title: "Quantity-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
     )?;
     md.push_str("\n![quantity-level IQM](plots/quantity-iqm.png) ([SVG](plots/quantity-iqm.svg), [CSV](tables/quantity.csv))\n\n");
+    md.push_str(&quantity_by_strategy(w, ctx, max_arity)?);
+    md.push_str(&quantity_cdf(w, &groups)?);
+    Ok(md)
+}
 
+fn quantity_by_strategy(w: &mut Writer, ctx: &Ctx, max_arity: usize) -> Result<String> {
     let mut t = Table::new(&["strategy", "quantity", "candidates", "runs", "IQM", "IQM 95% CI"]);
-    for cat in categories.iter().filter(|c| matches!(c, Category::Strategy(_))) {
+    for cat in ctx.categories.iter().filter(|c| matches!(c, Category::Strategy(_))) {
         for n in 2..=max_arity {
-            let Some((m, nc, nr)) = matrix(&envs, |c| &c.category == cat && c.arity == n) else { continue };
-            let (p, iv) = aggregate_intervals(&m, opts.reps, opts.seed)?;
+            let Some((m, nc, nr)) = matrix(ctx.envs, |c| &c.category == cat && c.arity == n) else { continue };
+            let (p, iv) = aggregate_intervals(&m, ctx.opts.reps, ctx.opts.seed)?;
             t.rows.push(vec![cat.label(), format!("HIRE-{n}"), nc.to_string(), nr.to_string(), f(p.iqm), ci(iv[0])]);
         }
     }
-    md.push_str("Per strategy:\n\n");
+    let mut md = String::from("Per strategy:\n\n");
     md.push_str(&w.table("quantity-by-strategy", "Quantity-level IQM per strategy", &t)?);
     md.push_str("\n([CSV](tables/quantity-by-strategy.csv))\n\n");
+    Ok(md)
+}
 
-    // CDF of normalised run scores per quantity.
+/// CDF of normalised run scores per quantity (`groups`: number of rewards, run scores).
+fn quantity_cdf(w: &mut Writer, groups: &[(usize, Vec<f64>)]) -> Result<String> {
     let all: Vec<f64> = groups.iter().flat_map(|g| g.1.iter().copied()).collect();
     let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
@@ -716,10 +715,16 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
             series,
         },
     )?;
-    md.push_str("CDF of the normalised run scores (fraction of runs scoring at most tau; the rliable performance profile is one minus it):\n\n");
+    let mut md = String::from(
+        "CDF of the normalised run scores (fraction of runs scoring at most tau; the rliable performance profile is one minus it):\n\n",
+    );
     md.push_str("![quantity-level CDF](plots/quantity-cdf.png) ([SVG](plots/quantity-cdf.svg), [CSV](tables/quantity-cdf.csv))\n\n");
+    Ok(md)
+}
 
-    // SPS by number of fused rewards.
+/// SPS by number of fused rewards, overall and per env.
+fn sps_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
+    let envs = ctx.envs;
     let max_n = envs.iter().flat_map(|e| e.ranked.iter().chain(&e.unscored).map(|c| c.arity)).max().unwrap_or(0);
     let mut headers = vec!["rewards".to_string(), "label".into(), "runs".into(), "mean SPS".into(), "se".into()];
     headers.extend(envs.iter().map(|e| format!("{} SPS", e.env)));
@@ -727,31 +732,24 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
     let mut bars = Vec::new();
     for n in 0..=max_n {
         let pick = |c: &&Cand| c.arity == n;
-        let sps: Vec<f64> = envs
-            .iter()
-            .flat_map(|e| e.ranked.iter().chain(&e.unscored).filter(pick).flat_map(|c| c.sps.iter().copied()))
-            .collect();
+        let env_sps = |e: &EnvData| -> Vec<f64> {
+            e.ranked.iter().chain(&e.unscored).filter(pick).flat_map(|c| c.sps.clone()).collect()
+        };
+        let sps: Vec<f64> = envs.iter().flat_map(env_sps).collect();
         if sps.is_empty() {
             continue;
         }
         let label = if n == 0 { "Extrinsic".to_string() } else { format!("HIRE-{n}") };
-        let mut row = vec![
-            n.to_string(),
-            label.clone(),
-            sps.len().to_string(),
-            format!("{:.1}", stats::mean(&sps)),
-            format!("{:.1}", std_err(&sps)),
-        ];
-        for e in &envs {
-            let v: Vec<f64> =
-                e.ranked.iter().chain(&e.unscored).filter(pick).flat_map(|c| c.sps.iter().copied()).collect();
+        let (m, se) = (stats::mean(&sps), std_err(&sps));
+        let mut row = vec![n.to_string(), label.clone(), sps.len().to_string(), format!("{m:.1}"), format!("{se:.1}")];
+        for e in envs {
+            let v = env_sps(e);
             row.push(if v.is_empty() { "n/a".into() } else { format!("{:.1}", stats::mean(&v)) });
         }
         t.rows.push(row);
-        let (m, se) = (stats::mean(&sps), std_err(&sps));
         bars.push(Bar { label, value: m, interval: Some((m - se, m + se)), color: n });
     }
-    md.push_str("## Compute efficiency (SPS by number of fused rewards)\n\n");
+    let mut md = String::from("## Compute efficiency (SPS by number of fused rewards)\n\n");
     md.push_str(&w.table("sps", "Steps per second by number of fused rewards", &t)?);
     w.plot(
         "sps",
@@ -762,41 +760,31 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
         },
     )?;
     md.push_str("\n![SPS](plots/sps.png) ([SVG](plots/sps.svg), [CSV](tables/sps.csv))\n\n");
+    Ok(md)
+}
 
-    // Per env rankings.
-    md.push_str("## Per-env rankings (raw final scores, mean and standard error over seeds)\n\n");
-    for e in &envs {
-        let mut t = Table::new(&["rank", "candidate", "strategy", "rewards", "mean", "se", "seeds", "normalised mean"]);
-        let mut bars = Vec::new();
-        for (i, c) in e.ranked.iter().enumerate() {
-            let nm = stats::mean(&c.scores.iter().map(|&s| e.norm(s)).collect::<Vec<_>>());
-            t.rows.push(vec![
-                (i + 1).to_string(),
-                c.spec.clone(),
-                c.category.label(),
-                c.arity.to_string(),
-                f(c.mean()),
-                f(c.se()),
-                c.scores.len().to_string(),
-                f(nm),
-            ]);
-            let color = categories.iter().position(|x| x == &c.category).unwrap_or(0);
-            bars.push(Bar {
-                label: c.spec.clone(),
-                value: c.mean(),
-                interval: Some((c.mean() - c.se(), c.mean() + c.se())),
-                color,
-            });
-        }
+/// Per env, every candidate ranked by mean final score (table and bar chart), with the final
+/// exploration values when any run logged them.
+fn rankings_section(
+    w: &mut Writer,
+    ctx: &Ctx,
+    explore: Option<&BTreeMap<(String, String), curves::Explore>>,
+    warnings: &mut Vec<String>,
+) -> Result<String> {
+    let mut md = String::from("## Per-env rankings (raw final scores, mean and standard error over seeds)\n\n");
+    if explore.is_some() {
+        md.push_str("`explore cells` / `explore states`: the last logged value of `explore_cells` / `explore_states` (mean distinct cells / (cell, carried object, door states) per episode over the last 100 episodes), mean over seeds; n/a where no run logged it.\n\n");
+    }
+    for e in ctx.envs {
         let name = format!("ranking-{}", slug(&e.env));
         md.push_str(&format!("### {}\n\n", e.env));
-        md.push_str(&w.table(&name, &format!("Ranking on {}", e.env), &t)?);
+        md.push_str(&w.table(&name, &format!("Ranking on {}", e.env), &ranking_table(e, explore))?);
         w.plot(
             &name,
             &BarChart {
                 title: format!("Ranking on {} (mean ± se)", e.env),
                 x_label: "final score (return_mean)".into(),
-                bars,
+                bars: ranking_bars(ctx, e),
             },
         )?;
         md.push_str(&format!(
@@ -807,24 +795,56 @@ pub fn write_report(runs_dir: &Path, out_dir: &Path, opts: &ReportOptions) -> Re
             warnings.push(format!("{} on {}: no run with a finite score, not ranked", c.spec, e.env));
         }
     }
+    Ok(md)
+}
 
-    if !warnings.is_empty() {
-        md.push_str("## Warnings\n\n");
-        for wn in &warnings {
-            md.push_str(&format!("- {}\n", wn.replace('\n', " ")));
-        }
-        md.push('\n');
+fn ranking_table(e: &EnvData, explore: Option<&BTreeMap<(String, String), curves::Explore>>) -> Table {
+    let mut headers = vec!["rank", "candidate", "strategy", "rewards", "mean", "se", "seeds", "normalised mean"];
+    if explore.is_some() {
+        headers.extend(["explore cells", "explore states"]);
     }
-    let report = out_dir.join("report.md");
-    write_atomic(&report, md.as_bytes())?;
-    w.files.push(report.clone());
-    Ok(ReportSummary {
-        report,
-        files: w.files,
-        runs: runs.len(),
-        envs: envs.len(),
-        candidates: n_cands.len(),
-        warnings,
-        font,
-    })
+    let mut t = Table::new(&headers);
+    for (i, c) in e.ranked.iter().enumerate() {
+        let nm = stats::mean(&c.scores.iter().map(|&s| e.norm(s)).collect::<Vec<_>>());
+        let mut row = vec![
+            (i + 1).to_string(),
+            c.spec.clone(),
+            c.category.label(),
+            c.arity.to_string(),
+            f(c.mean()),
+            f(c.se()),
+            c.scores.len().to_string(),
+            f(nm),
+        ];
+        if let Some(x) = explore {
+            let v = x.get(&(e.env.clone(), c.spec.clone())).copied().unwrap_or([None, None]);
+            row.extend(v.map(|v| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.2}"))));
+        }
+        t.rows.push(row);
+    }
+    t
+}
+
+fn ranking_bars(ctx: &Ctx, e: &EnvData) -> Vec<Bar> {
+    e.ranked
+        .iter()
+        .map(|c| Bar {
+            label: c.spec.clone(),
+            value: c.mean(),
+            interval: Some((c.mean() - c.se(), c.mean() + c.se())),
+            color: ctx.categories.iter().position(|x| x == &c.category).unwrap_or(0),
+        })
+        .collect()
+}
+
+fn warnings_section(warnings: &[String]) -> String {
+    if warnings.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from("## Warnings\n\n");
+    for wn in warnings {
+        md.push_str(&format!("- {}\n", wn.replace('\n', " ")));
+    }
+    md.push('\n');
+    md
 }

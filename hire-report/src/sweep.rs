@@ -1,7 +1,8 @@
 //! `hire sweep`: a study as a list of `hire run` invocations, executed locally or by Slurm.
 //!
-//! A run is `(spec, env, seed)`; its directory is `OUT/<env>/<spec dir name>/seed<S>/` (the
-//! layout of `hire run --out OUT`), and it is done when `summary.json` exists there. The
+//! A run is `(spec, env, seed)`; its directory is `OUT/<env dir>/<spec dir name>/seed<S>/`, as
+//! [`hire_core::layout::run_dir`] names it for `hire run --out OUT` too (`MiniGrid-Empty-5x5-v0`
+//! runs live in `OUT/Empty-5x5/...`), and it is done when `summary.json` exists there. The
 //! manifest (`OUT/manifest.json`, rewritten atomically on every change) lists every run with its
 //! state, attempts and wall time. hire does not distribute work itself: locally it runs K child
 //! processes; on a cluster it writes an sbatch job array and lets the scheduler distribute.
@@ -35,9 +36,10 @@ pub struct PlannedRun {
 }
 
 impl PlannedRun {
-    /// `out/<env>/<spec dir>/seed<S>`.
+    /// `out/<env dir>/<spec dir>/seed<S>`: the directory `hire run` writes
+    /// ([`hire_core::layout::run_dir`], the one function that decides it).
     pub fn run_dir(&self, out: &Path) -> PathBuf {
-        out.join(&self.env).join(&self.dir_name).join(format!("seed{}", self.seed))
+        hire_core::layout::run_dir(out, &self.env, &self.dir_name, self.seed)
     }
 
     /// Whether the run finished (its summary.json exists) under `out`.
@@ -460,7 +462,11 @@ pub fn run_local(plan: &[PlannedRun], opts: &LocalOptions) -> Result<SweepOutcom
 /// One child process; `Err` carries a one-line reason.
 fn execute(run: &PlannedRun, opts: &LocalOptions, threads: usize) -> std::result::Result<(), String> {
     let out = &opts.out_dir;
-    let log_path = out.join("logs").join(&run.env).join(&run.dir_name).join(format!("seed{}.log", run.seed));
+    let log_path = out
+        .join("logs")
+        .join(hire_core::layout::env_dir_name(&run.env))
+        .join(&run.dir_name)
+        .join(format!("seed{}.log", run.seed));
     if let Some(d) = log_path.parent() {
         std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
     }

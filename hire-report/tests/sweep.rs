@@ -334,3 +334,98 @@ fn submit_parses_the_job_id_and_records_it() {
     assert!(e.contains("invalid partition") && e.lines().count() == 1, "{e}");
     assert!(hire_report::sweep::submit_with(&tmp.path().join("none"), &job.script).is_err());
 }
+
+/// The directories `hire run --out OUT --env ID` writes (hire-core's one run-directory function),
+/// spelled out: the sweep must look exactly there for every spelling of an env id.
+const ID_DIRS: [(&str, &str); 5] = [
+    ("MiniGrid-Empty-5x5-v0", "Empty-5x5"),
+    ("Empty-5x5", "Empty-5x5"),
+    ("procgen:maze", "procgen_maze"),
+    ("ale:Pong", "ale_Pong"),
+    ("gym:CartPole-v1", "gym_CartPole-v1"),
+];
+
+#[test]
+fn sweep_directories_are_the_ones_hire_run_writes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("S");
+    let ids: Vec<String> = ID_DIRS.iter().map(|(id, _)| id.to_string()).collect();
+    let plan = expand("extrinsic;C(N,R)", &ids, 0..2).unwrap();
+    for r in &plan {
+        let want_env = ID_DIRS.iter().find(|(id, _)| *id == r.env).unwrap().1;
+        let want = out.join(want_env).join(&r.dir_name).join(format!("seed{}", r.seed));
+        assert_eq!(r.run_dir(&out), want, "{}", r.env);
+        assert_eq!(r.run_dir(&out), hire_core::layout::run_dir(&out, &r.env, &r.dir_name, r.seed));
+    }
+    // The manifest records the same directories.
+    let m = Manifest::new(&plan, &out, "local");
+    for (r, e) in plan.iter().zip(&m.runs) {
+        assert_eq!(e.out_dir, r.run_dir(&out));
+    }
+    // And so does the Slurm task list (4th column), while `hire run` still gets the id as typed.
+    let opts = SlurmOptions { out_dir: out.clone(), hire_bin: "hire".into(), ..SlurmOptions::default() };
+    let job = write_slurm(&plan, &opts).unwrap();
+    let tasks = std::fs::read_to_string(&job.tasks).unwrap();
+    assert_eq!(tasks.lines().count(), plan.len());
+    for (line, r) in tasks.lines().zip(&plan) {
+        let cols: Vec<&str> = line.split('\t').collect();
+        let seed = r.seed.to_string();
+        assert_eq!(cols[..3], [r.spec.as_str(), r.env.as_str(), seed.as_str()]);
+        assert_eq!(Path::new(cols[3]), r.run_dir(&out), "{line}");
+    }
+}
+
+/// A stand-in for `hire run` that writes where the real one does: the env id normalised as
+/// hire-core's `env_dir_name` does (`MiniGrid-` and `-v0` dropped, `:` made `_`).
+fn fake_hire_normalising(dir: &Path) -> PathBuf {
+    let path = dir.join("fake-hire-norm");
+    let script = r#"#!/bin/bash
+set -eu
+SPEC="$2"; shift 2
+ENV=""; SEED=""; OUT=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --env) ENV="$2"; shift 2;;
+    --seed) SEED="$2"; shift 2;;
+    --out) OUT="$2"; shift 2;;
+    *) shift;;
+  esac
+done
+echo "start $SPEC $ENV $SEED" >> "$(dirname "$0")/calls.log"
+E="${ENV#MiniGrid-}"; E="${E%-v0}"; E="${E//:/_}"
+DIR="$OUT/$E/${SPEC//\*/x}/seed$SEED"
+mkdir -p "$DIR"
+printf '{"spec":"%s","env":"%s","seed":%s,"steps":64,"wall_s":0.1,"sps":640.0,"episodes":1,"return_mean":0.5,"success_rate":0.5,"components":{}}' "$SPEC" "$E" "$SEED" > "$DIR/summary.json"
+"#;
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+#[test]
+fn a_finished_sweep_is_found_and_resubmitting_skips_every_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = fake_hire_normalising(tmp.path());
+    let out = tmp.path().join("S");
+    let ids: Vec<String> = ID_DIRS.iter().map(|(id, _)| id.to_string()).collect();
+    let plan = expand("extrinsic", &ids, 0..1).unwrap();
+    let opts = LocalOptions {
+        hire_bin: bin,
+        jobs: 2,
+        threads_per_run: Some(1),
+        extra_args: vec![],
+        out_dir: out.clone(),
+        progress: false,
+    };
+    let first = run_local(&plan, &opts).unwrap();
+    assert_eq!((first.total, first.done, first.failed), (5, 5, 0), "{:?}", first.failures);
+    // Resubmitting: every run is skipped, locally and on Slurm.
+    std::fs::remove_file(tmp.path().join("calls.log")).unwrap();
+    let again = run_local(&plan, &opts).unwrap();
+    assert_eq!((again.skipped, again.done, again.failed), (5, 0, 0));
+    assert!(!tmp.path().join("calls.log").exists(), "a finished run was started again");
+    let m = Manifest::load(&again.manifest).unwrap();
+    assert_eq!(m.count(RunState::Done), 5);
+    let slurm = SlurmOptions { out_dir: out.clone(), hire_bin: "hire".into(), ..SlurmOptions::default() };
+    assert!(write_slurm(&plan, &slurm).unwrap_err().to_string().contains("nothing to submit"));
+}

@@ -59,7 +59,7 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(preset);
         g.throughput(Throughput::Elements((steps * envs) as u64));
         g.sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
-        for name in ["ngu", "re3", "icm", "e3b", "pseudocounts", "rnd"] {
+        for name in ["ngu", "re3", "icm", "e3b", "pseudocounts", "rnd", "ride", "disagreement", "noveld"] {
             let mut m = build(name, steps, envs, &space);
             // One full round first, so memories and statistics have history.
             m.compute(&r).expect("compute");

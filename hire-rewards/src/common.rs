@@ -1,5 +1,6 @@
 //! Machinery shared by every reward: observation normalisation, encoder choice, mini-batching with
-//! the update-proportion mask, config validation and state files (rewards.md §2, §11).
+//! the update-proportion mask, config validation and state files (the training settings of the
+//! authors' RLeXplore library; hire's deviations are in the README's faithfulness table).
 
 use std::path::Path;
 
@@ -54,7 +55,7 @@ pub fn latent_for(cfg: Option<usize>, enc: EncoderKind, library_default: usize) 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum WeightInit {
-    /// Orthogonal with `init_gain`, zero biases (§11: every module).
+    /// Orthogonal with `init_gain`, zero biases (hire's default for every module).
     #[default]
     Orthogonal,
     /// The library's "default" uniform init.
@@ -189,7 +190,7 @@ pub fn update_seed(seed: u64, u: u64) -> u64 {
     seed ^ u.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
-/// Shared training settings (rewards.md §2.1-2.2).
+/// Shared training settings (RLeXplore's: learning rate, batch size, epochs, update proportion).
 #[derive(Debug, Clone, Copy)]
 pub struct TrainSettings {
     pub lr: f64,

@@ -1,13 +1,14 @@
-//! E3B, exploration via elliptical episodic bonuses (code `E`; rewards.md §4.1, §11).
+//! E3B, exploration via elliptical episodic bonuses (code `E`; Henaff et al., *Exploration via
+//! Elliptical Episodic Bonuses*, 2022).
 //!
 //! `I_t = phi(s_t)^T C_t^{-1} phi(s_t)`, `C_t = sum_{j in episode, j < t} phi(s_j) phi(s_j)^T +
 //! lambda I` (lambda 0.1), one inverse per env, updated by Sherman-Morrison (computed blockwise, see
 //! [`crate::ellipsoid`]) and persistent across rollouts. `phi` is trained by inverse dynamics
 //! (cross-entropy of `IDM(phi(s_t), phi(s_{t+1}))` against `a_t`), after the rollout is scored.
 //!
-//! §11 decision: the ellipsoid is reset *before* scoring the first state of a new episode
-//! (`episode_start`); the library scores it against the previous episode. HIRE table: obs RMS,
-//! reward RMS.
+//! Deviation from RLeXplore (README, faithfulness table): the ellipsoid is reset *before* scoring
+//! the first state of a new episode (`episode_start`); the library scores it against the previous
+//! episode. HIRE table: obs RMS, reward RMS.
 
 use std::path::Path;
 
@@ -20,7 +21,7 @@ use crate::common::*;
 use crate::ellipsoid::Ellipsoids;
 use crate::nets::InverseDynamics;
 
-/// E3B configuration (§11 defaults).
+/// E3B configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct E3bConfig {

@@ -9,8 +9,9 @@
 //! the `T * N` sequential `L x L` mat-vecs become two GEMMs. [`sherman_morrison_step`] keeps the
 //! plain sequential update as the test oracle.
 //!
-//! Episode boundaries (§11 decision): the ellipsoid is reset to `I / lambda` *before* scoring the
-//! first state of a new episode (the library scores it against the previous episode's ellipsoid).
+//! Episode boundaries (a deviation from RLeXplore, README faithfulness table): the ellipsoid is
+//! reset to `I / lambda` *before* scoring the first state of a new episode (the library scores it
+//! against the previous episode's ellipsoid).
 
 use candle_core::{CpuStorage, Device, InplaceOp2, Layout, Tensor};
 use hire_core::Result;

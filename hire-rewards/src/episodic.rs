@@ -1,4 +1,5 @@
-//! The episodic pseudo-count memory of NGU / PseudoCounts (rewards.md §4.4).
+//! The episodic pseudo-count memory of NGU / PseudoCounts (Badia et al., *Never Give Up*, 2020;
+//! RLeXplore's `PseudoCounts`).
 //!
 //! Per env, the embeddings of the current episode. The score of `e_t` against its env's memory:
 //! the `k` nearest squared distances `d^2` (fewer if the memory is smaller), `d~ = d^2 / (mu + 1e-8)`
@@ -6,8 +7,9 @@
 //! 0)`, `K = eps / (d~ + eps)`, `s = sqrt(sum K) + c`, score `1 / s` (0 when `s > sm` or NaN, and 0
 //! for an empty memory: the first state of every episode).
 //!
-//! §11 decision: with no history yet (the first rollout) `mu` is the current rollout's mean instead
-//! of 0 (the library's 0 gives ~1/c = 1000 everywhere in the first rollout).
+//! Deviation from RLeXplore (README, faithfulness table): with no history yet (the first rollout)
+//! `mu` is the current rollout's mean instead of 0 (the library's 0 gives ~1/c = 1000 everywhere in
+//! the first rollout).
 //!
 //! The library fills the memory step by step in `watch`; here a whole rollout is scored at once
 //! (the encoder does not change within a rollout), so each env needs one matrix product of its

@@ -1,11 +1,13 @@
-//! ICM, the intrinsic curiosity module (code `I`; rewards.md §4.2, §11).
+//! ICM, the intrinsic curiosity module (code `I`; Pathak et al., *Curiosity-driven Exploration by
+//! Self-supervised Prediction*, 2017).
 //!
 //! `I_t = mean_l (phi(s_{t+1}) - FDM(phi(s_t), a_t))_l^2` with the networks as they were during
 //! the rollout. Training, one epoch after scoring: `CE(IDM(phi(s_t), phi(s_{t+1})), a_t) +
 //! MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`, weighted 1:1, masked by the update proportion.
 //!
-//! §11 decision: the forward loss's target `phi(s_{t+1})` is detached (the library lets the forward
-//! loss pull the target embedding, which can collapse it). HIRE table: obs none (/max), reward RMS.
+//! Deviation from RLeXplore (README, faithfulness table): the forward loss's target `phi(s_{t+1})`
+//! is detached (the library lets the forward loss pull the target embedding, which can collapse
+//! it). HIRE table: obs none (/max), reward RMS.
 
 use std::path::Path;
 
@@ -24,7 +26,7 @@ use crate::nets::{
 /// Rows per FDM pass while scoring.
 const SCORE_CHUNK: usize = 4096;
 
-/// ICM configuration (§11 defaults).
+/// ICM configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IcmConfig {
@@ -151,6 +153,15 @@ impl Icm {
             out.extend(to_vec(&mse(&pred, &en)?)?);
         }
         Ok(out)
+    }
+
+    /// `phi` of the rollout's `s_t` rows followed by the `s_{t+1}` rows that are not among them,
+    /// and each transition's `s_{t+1}` row (RIDE's embedding; updates the obs statistics as `raw`).
+    pub(crate) fn embed_pairs(&mut self, r: &Rollout) -> Result<(Tensor, Vec<u32>)> {
+        check_rollout("icm", r, self.envs, &self.space)?;
+        self.obs_norm.update(r.obs.as_ref());
+        let (x, next_idx) = prepare_pairs(&self.obs_norm, r);
+        Ok((encode_all(&self.enc, &x, &self.space, &self.dev)?, next_idx))
     }
 }
 

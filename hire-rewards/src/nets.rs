@@ -1,8 +1,10 @@
-//! The networks of the modules (rewards.md §3) and the pieces of their training steps.
+//! The networks of the modules (as in the authors' RLeXplore library) and the pieces of their
+//! training steps.
 //!
 //! Encoders come from hire-nn; the inverse and forward dynamics heads are the library's
 //! `Linear(in, 256) -> ReLU -> Linear(256, out)`. Losses are per-sample and reduced with the
-//! update-proportion mask, `sum(mask * loss) / max(sum(mask), 1)` (§2.2).
+//! update-proportion mask, `sum(mask * loss) / max(sum(mask), 1)` (RLeXplore's
+//! `update_proportion`).
 
 use std::path::Path;
 
@@ -163,7 +165,7 @@ pub fn load_varmap(vm: &mut VarMap, path: &Path) -> Result<()> {
 }
 
 /// An encoder trained by inverse dynamics: `IDM(phi(s_t), phi(s_{t+1})) -> a_t` (E3B,
-/// PseudoCounts; rewards.md §4.1, §4.4).
+/// PseudoCounts; Henaff et al., *E3B*, 2022, and Badia et al., *NGU*, 2020).
 pub struct InverseDynamics {
     pub enc: Encoder,
     pub idm: Mlp,

@@ -1,14 +1,15 @@
-//! NGU, never give up (code `N`; rewards.md §4.5, §11).
+//! NGU, never give up (code `N`; Badia et al., *Never Give Up: Learning Directed Exploration
+//! Strategies*, 2020).
 //!
 //! `I_t = n_t * min(max(alpha_t, 1), L)`, `L = 5`, with `n_t` the episodic pseudo-count reward of
 //! `s_t` ([`PseudoCounts`], normalised by its own reward scaler) and the lifelong factor
 //! `alpha_t = 1 + (err_t - mean_err) / std_err` from the RND error `err_t` on `s_{t+1}` ([`Rnd`]),
 //! standardised by running statistics of all errors so far.
 //!
-//! §11 decision: alpha is the NGU paper's standardised error (it can fall below 1 and is then
-//! clipped to 1); the library's `1 + err/std` is >= 1 by construction. The two parts keep the
-//! library's one-step alignment (episodic on `s_t`, lifelong on `s_{t+1}`). HIRE table: obs RMS
-//! (both parts), reward RMS (episodic part), orthogonal init.
+//! Deviation from RLeXplore (README, faithfulness table): alpha is the NGU paper's standardised
+//! error (it can fall below 1 and is then clipped to 1); the library's `1 + err/std` is >= 1 by
+//! construction. The two parts keep the library's one-step alignment (episodic on `s_t`, lifelong
+//! on `s_{t+1}`). HIRE table: obs RMS (both parts), reward RMS (episodic part), orthogonal init.
 
 use std::path::Path;
 
@@ -20,7 +21,7 @@ use crate::common::*;
 use crate::pseudocounts::{PseudoCounts, PseudoCountsConfig};
 use crate::rnd::{Rnd, RndConfig};
 
-/// NGU configuration (§11 defaults).
+/// NGU configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NguConfig {

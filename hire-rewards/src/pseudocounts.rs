@@ -1,14 +1,15 @@
-//! PseudoCounts, NGU's episodic novelty as a reward of its own (rewards.md §4.4, §11).
+//! PseudoCounts, NGU's episodic novelty as a reward of its own (Badia et al., *Never Give Up*,
+//! 2020; a module of its own in RLeXplore).
 //!
 //! `I_t = 1 / (sqrt(sum_{j in N_k} K(phi(s_t), m_j)) + c)`, `K = eps / (d~ + eps)`,
 //! `d~ = max(d^2 / mu - xi, 0)` over the `k` nearest embeddings `m_j` of the env's current-episode
 //! memory (0 for the first state of an episode, and when the sum exceeds `sm`). `phi` is trained by
 //! inverse dynamics after each rollout. See [`crate::episodic`] for the memory.
 //!
-//! §11 decision: `mu` (the running mean of squared k-NN distances, lagging one rollout) falls back
-//! to the current rollout's mean while there is no history, instead of the library's 0 (which
-//! makes the first rollout's rewards ~1/c = 1000). Library defaults: obs none, reward RMS,
-//! latent 32 (512 with the MiniGrid encoder).
+//! Deviation from RLeXplore (README, faithfulness table): `mu` (the running mean of squared k-NN
+//! distances, lagging one rollout) falls back to the current rollout's mean while there is no
+//! history, instead of the library's 0 (which makes the first rollout's rewards ~1/c = 1000).
+//! Library defaults: obs none, reward RMS, latent 32 (512 with the MiniGrid encoder).
 
 use std::path::Path;
 
@@ -21,7 +22,8 @@ use crate::common::*;
 use crate::episodic::{EpisodicMemory, Kernel};
 use crate::nets::InverseDynamics;
 
-/// PseudoCounts configuration (library defaults; §11 has no entry of its own).
+/// PseudoCounts configuration (RLeXplore's defaults; the faithfulness decision above is the only
+/// change).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PseudoCountsConfig {
@@ -149,11 +151,6 @@ impl PseudoCounts {
         self.obs_norm.update(r.obs.as_ref());
         let e = self.net.embed(&self.obs_norm.apply(r.obs.as_ref()))?;
         self.memory.score(&e, &r.episode_start, r.num_steps, &self.cfg.kernel())
-    }
-
-    /// The episodic memories (tests).
-    pub fn memory(&self) -> &EpisodicMemory {
-        &self.memory
     }
 }
 

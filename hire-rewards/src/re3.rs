@@ -1,10 +1,11 @@
-//! RE3, random-encoder state entropy (code `R`; rewards.md §4.6, §11).
+//! RE3, random-encoder state entropy (code `R`; Seo et al., *State Entropy Maximization with
+//! Random Encoders for Efficient Exploration*, 2021).
 //!
 //! `I_t = (1/k) sum_{j=1..k} log(||psi(s_t) - psi(s_j)||_2 + 1)` over the `k` nearest neighbours of
 //! `psi(s_t)` among the last `storage_size` embeddings of the same env (its own slot excluded),
-//! `psi` a frozen, randomly initialised encoder. §11: the paper's k-average is the default;
-//! `estimator = "kth"` gives the library's single k-th neighbour. HIRE table: obs RMS, reward
-//! Min-Max. No training.
+//! `psi` a frozen, randomly initialised encoder. README faithfulness table: the paper's k-average
+//! is the default; `estimator = "kth"` gives the library's single k-th neighbour. HIRE table: obs
+//! RMS, reward Min-Max. No training.
 //!
 //! The library writes the buffer step by step in `watch`; here the whole rollout is encoded in one
 //! batch in `compute` and written before scoring, which is the same buffer content (a rollout's
@@ -24,7 +25,7 @@ use crate::common::*;
 use crate::nets::{encode_all, encoder, load_varmap, save_varmap};
 use crate::ring::{Estimator, Ring, RingMeta};
 
-/// RE3 configuration (§11 defaults).
+/// RE3 configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Re3Config {

@@ -1,4 +1,5 @@
-//! RE3's per-env ring buffer of embeddings and its k-NN entropy estimate (rewards.md §4.6).
+//! RE3's per-env ring buffer of embeddings and its k-NN entropy estimate (Seo et al., *State
+//! Entropy Maximization with Random Encoders for Efficient Exploration*, 2021).
 //!
 //! Every env keeps the last `capacity` embeddings of its own states (never reset at episode ends,
 //! never shared across envs). All envs add `T` rows per rollout, so one write position serves all
@@ -19,7 +20,8 @@ use crate::knn::{k_smallest, sq_dist};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Estimator {
-    /// `(1/k) sum_{j=1..k} log(d_j + 1)`, the paper's formula (§11 default).
+    /// `(1/k) sum_{j=1..k} log(d_j + 1)`, the RE3 paper's formula (the default;
+    /// README, faithfulness table).
     #[default]
     Mean,
     /// `log(d_k + 1)`, the library's single k-th neighbour.

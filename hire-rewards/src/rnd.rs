@@ -1,9 +1,11 @@
-//! RND, random network distillation (rewards.md §4.3, §11).
+//! RND, random network distillation (Burda et al., *Exploration by Random Network Distillation*,
+//! 2019).
 //!
 //! `I_t = mean_l (f_pred(s_{t+1}) - f_target(s_{t+1}))_l^2`, computed before the update; the
 //! predictor is then trained on the same `s_{t+1}` (masked MSE). Predictor and frozen target share
-//! the encoder architecture. §11 decision: trained on `s_{t+1}` like it is scored (the library
-//! trains on `s_t`). Defaults: obs RMS, reward RMS, latent 128 (512 with the MiniGrid encoder).
+//! the encoder architecture. Deviation from RLeXplore (README, faithfulness table): trained on
+//! `s_{t+1}` like it is scored (the library trains on `s_t`). Defaults: obs RMS, reward RMS, latent
+//! 128 (512 with the MiniGrid encoder).
 //!
 //! The target's embeddings of the rollout are computed once in `compute` and reused by `update`.
 

@@ -64,7 +64,10 @@ fn all_six_are_registered_with_codes_and_paper_order() {
             ("re3", Some("R"), Some(1)),
             ("icm", Some("I"), Some(2)),
             ("e3b", Some("E"), Some(3)),
+            ("disagreement", None, None),
+            ("noveld", None, None),
             ("pseudocounts", None, None),
+            ("ride", None, None),
             ("rnd", None, None),
         ]
     );

@@ -37,7 +37,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
-use crate::bridge_stub::{Backend, parse};
+use crate::bridge_ids::{Backend, parse};
 use copy::Layout;
 
 const HELPER: &str = include_str!("../../python/hire_gym.py");
@@ -340,6 +340,7 @@ impl PyVecEnv {
                     ret: self.ep_return[i],
                     length: self.ep_length[i],
                     success: self.success[i],
+                    coverage: None,
                 });
                 self.ep_return[i] = 0.0;
                 self.ep_length[i] = 0;

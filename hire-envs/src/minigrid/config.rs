@@ -195,20 +195,15 @@ pub fn all_known_ids() -> Vec<String> {
     FAMILIES.iter().flat_map(|f| known_ids(f.0)).collect()
 }
 
-/// Strips `MiniGrid-` and `-vN`, lower-cases; returns the body and the version.
+/// Strips `MiniGrid-` and `-vN`, lower-cases; returns the body and the version (the workspace's
+/// one env-id normaliser, [`hire_core::registry::env_id_parts`]). A `backend:` id is no MiniGrid
+/// id: it comes back whole, so that no family matches it.
 fn normalise(id: &str) -> (String, u32) {
-    let mut s = id.trim().to_ascii_lowercase();
-    if let Some(rest) = s.strip_prefix("minigrid-") {
-        s = rest.to_string();
+    let parts = hire_core::registry::env_id_parts(id);
+    if parts.backend.is_some() {
+        return (id.trim().to_ascii_lowercase(), 0);
     }
-    let mut version = 0;
-    if let Some(pos) = s.rfind("-v")
-        && let Ok(v) = s[pos + 2..].parse::<u32>()
-    {
-        version = v;
-        s.truncate(pos);
-    }
-    (s, version)
+    (parts.body, parts.version.unwrap_or(0))
 }
 
 /// Parses `NxN` (both sides equal).
@@ -285,7 +280,7 @@ fn check_side(id: &str, what: &str, v: i32, min: i32) -> Result<()> {
 
 fn unknown(id: &str) -> Error {
     let ids = all_known_ids();
-    let near = crate::closest_ids(id, &ids, 3);
+    let near = hire_core::registry::closest_env_ids(id, &ids, 3);
     Error::Unknown(format!("unknown MiniGrid env `{id}`; closest known ids: {}", hire_core::registry::quote(&near)))
 }
 
@@ -296,102 +291,21 @@ pub fn parse(id: &str) -> Result<EnvConfig> {
     let rest = |p: &str| s.strip_prefix(p).unwrap_or("");
     use Family::*;
     let family = match fam_name {
-        "Empty" => {
-            let (random_start, r) = match rest("empty-").strip_prefix("random-") {
-                Some(r) => (true, r),
-                None => (false, rest("empty-")),
-            };
-            let size = square(r).ok_or_else(|| unknown(id))?;
-            check_side(id, "size", size, if random_start { 4 } else { 3 })?;
-            Empty { size, random_start }
-        }
+        "Empty" => parse_empty(id, rest("empty-"))?,
         "DoorKey" => {
             let size = square(rest("doorkey-")).ok_or_else(|| unknown(id))?;
             check_side(id, "size", size, 5)?;
             DoorKey { size }
         }
-        "KeyCorridor" => {
-            let (room_size, rows) = two_numbers(rest("keycorridor"), 's', 'r').ok_or_else(|| unknown(id))?;
-            check_side(id, "room size S", room_size, 3)?;
-            check_side(id, "rows R", rows, 1)?;
-            if (room_size - 1) * rows + 1 > MAX_SIDE {
-                return Err(bad(id, "grid too tall"));
-            }
-            KeyCorridor { room_size, rows }
-        }
-        "MultiRoom" => {
-            let r = rest("multiroom-");
-            let (n, max_room_size) = match r.split_once("-s") {
-                Some((n, sz)) => (n, sz.parse::<i32>().map_err(|_| unknown(id))?),
-                None => (r, 10),
-            };
-            let n: i32 = n.strip_prefix('n').and_then(|n| n.parse().ok()).ok_or_else(|| unknown(id))?;
-            // minigrid registers MultiRoom-N4-S5-v0 with 6 rooms (v1 has 4).
-            let rooms = if n == 4 && max_room_size == 5 && version == 0 { 6 } else { n };
-            if rooms < 1 {
-                return Err(bad(id, "needs at least one room"));
-            }
-            if !(4..=25).contains(&max_room_size) {
-                return Err(bad(id, format!("room size S must be in 4..=25, got {max_room_size}")));
-            }
-            // A chain of rooms of side >= 4 sharing walls covers >= 9 cells per room of the
-            // 25 x 24 usable area, so more than 66 rooms can never be placed.
-            if rooms > 66 {
-                return Err(bad(id, format!("{rooms} rooms cannot fit in the 25 x 25 grid")));
-            }
-            MultiRoom { min_rooms: rooms, max_rooms: rooms, max_room_size }
-        }
+        "KeyCorridor" => parse_keycorridor(id, rest("keycorridor"))?,
+        "MultiRoom" => parse_multiroom(id, rest("multiroom-"), version)?,
         "FourRooms" => FourRooms,
-        "LockedRoom" => {
-            let r = rest("lockedroom");
-            let size = if r.is_empty() {
-                19
-            } else {
-                r.strip_prefix('s').and_then(|v| v.parse().ok()).ok_or_else(|| unknown(id))?
-            };
-            check_side(id, "size", size, 10)?;
-            LockedRoom { size }
-        }
-        "Dynamic-Obstacles" => {
-            let (random_start, r) = match rest("dynamic-obstacles-").strip_prefix("random-") {
-                Some(r) => (true, r),
-                None => (false, rest("dynamic-obstacles-")),
-            };
-            let size = square(r).ok_or_else(|| unknown(id))?;
-            check_side(id, "size", size, 4)?;
-            // Registered sizes use size / 2 obstacles (5x5 -> 2, 8x8 -> 4, 16x16 -> 8).
-            DynamicObstacles { size, n_obstacles: size / 2, random_start }
-        }
+        "LockedRoom" => parse_lockedroom(id, rest("lockedroom"))?,
+        "Dynamic-Obstacles" => parse_dynamic_obstacles(id, rest("dynamic-obstacles-"))?,
         "Unlock" => Unlock,
         "UnlockPickup" => UnlockPickup,
         "BlockedUnlockPickup" => BlockedUnlockPickup,
-        "ObstructedMaze" => {
-            let (key_in_box, blocked) = (true, true);
-            match rest("obstructedmaze-") {
-                "1dl" => ObstructedMaze1 { key_in_box: false, blocked: false },
-                "1dlh" => ObstructedMaze1 { key_in_box: true, blocked: false },
-                "1dlhb" => ObstructedMaze1 { key_in_box, blocked },
-                v @ ("2dl" | "2dlh" | "2dlhb" | "1q" | "2q" | "full") => {
-                    let (agent_room, kib, bl, quarters, rooms_visited) = match v {
-                        "2dl" => ((2, 1), false, false, 1, 4),
-                        "2dlh" => ((2, 1), true, false, 1, 4),
-                        "2dlhb" => ((2, 1), true, true, 1, 4),
-                        "1q" => ((1, 1), true, true, 1, 5),
-                        "2q" => ((2, 1), true, true, 2, 11),
-                        _ => ((1, 1), true, true, 4, 25),
-                    };
-                    ObstructedMazeFull {
-                        agent_room,
-                        key_in_box: kib,
-                        blocked: bl,
-                        quarters,
-                        rooms_visited,
-                        v1: version >= 1,
-                    }
-                }
-                _ => return Err(unknown(id)),
-            }
-        }
+        "ObstructedMaze" => parse_obstructedmaze(id, rest("obstructedmaze-"), version)?,
         "DistShift" => match rest("distshift") {
             "1" => DistShift { strip2_row: 2 },
             "2" => DistShift { strip2_row: 5 },
@@ -405,15 +319,7 @@ pub fn parse(id: &str) -> Result<EnvConfig> {
         "Crossing" => {
             let lava = s.starts_with("lava");
             let r = if lava { rest("lavacrossing") } else { rest("simplecrossing") };
-            let (size, crossings) = two_numbers(r, 's', 'n').ok_or_else(|| unknown(id))?;
-            check_side(id, "size", size, 5)?;
-            if size % 2 == 0 {
-                return Err(bad(id, format!("size must be odd, got {size}")));
-            }
-            if crossings < 0 {
-                return Err(bad(id, "negative number of crossings"));
-            }
-            Crossing { size, crossings, lava }
+            parse_crossing(id, r, lava)?
         }
         "RedBlueDoors" => {
             let size = square(rest("redbluedoors-")).ok_or_else(|| unknown(id))?;
@@ -422,146 +328,162 @@ pub fn parse(id: &str) -> Result<EnvConfig> {
         }
         "Fetch" | "PutNear" => {
             let r = if fam_name == "Fetch" { rest("fetch-") } else { rest("putnear-") };
-            let (sz, n) = r.split_once("-n").ok_or_else(|| unknown(id))?;
-            let size = square(sz).ok_or_else(|| unknown(id))?;
-            let objs: i32 = n.parse().map_err(|_| unknown(id))?;
-            check_side(id, "size", size, if fam_name == "Fetch" { 4 } else { 5 })?;
-            // Objects (plus the agent) must fit the interior; PutNear also needs distinct kinds.
-            let limit = ((size - 2) * (size - 2) - 1).min(if fam_name == "PutNear" { 18 } else { i32::MAX });
-            if objs < 1 || objs > limit {
-                return Err(bad(id, format!("number of objects must be in 1..={limit}, got {objs}")));
-            }
-            if fam_name == "Fetch" { Fetch { size, objs } } else { PutNear { size, objs } }
+            parse_objects(id, fam_name, r)?
         }
         "GoToDoor" => {
             let size = square(rest("gotodoor-")).ok_or_else(|| unknown(id))?;
             check_side(id, "size", size, 5)?;
             GoToDoor { size }
         }
-        "Memory" => {
-            let r = rest("memorys");
-            let (n, random_length) = match r.strip_suffix("random") {
-                Some(n) => (n, true),
-                None => (r, false),
-            };
-            let size: i32 = n.parse().map_err(|_| unknown(id))?;
-            check_side(id, "size", size, 7)?;
-            if size % 2 == 0 {
-                return Err(bad(id, format!("size must be odd, got {size}")));
-            }
-            Memory { size, random_length }
-        }
+        "Memory" => parse_memory(id, rest("memorys"))?,
         _ => return Err(unknown(id)),
     };
     Ok(EnvConfig::from_family(family))
+}
+
+/// `Empty-[Random-]NxN`.
+fn parse_empty(id: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let (random_start, r) = match r.strip_prefix("random-") {
+        Some(r) => (true, r),
+        None => (false, r),
+    };
+    let size = square(r).ok_or_else(|| unknown(id))?;
+    check_side(id, "size", size, if random_start { 4 } else { 3 })?;
+    Ok(Empty { size, random_start })
+}
+
+/// `KeyCorridorSxRy`.
+fn parse_keycorridor(id: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let (room_size, rows) = two_numbers(r, 's', 'r').ok_or_else(|| unknown(id))?;
+    check_side(id, "room size S", room_size, 3)?;
+    check_side(id, "rows R", rows, 1)?;
+    if (room_size - 1) * rows + 1 > MAX_SIDE {
+        return Err(bad(id, "grid too tall"));
+    }
+    Ok(KeyCorridor { room_size, rows })
+}
+
+/// `MultiRoom-Nn[-Ss]`.
+fn parse_multiroom(id: &str, r: &str, version: u32) -> Result<Family> {
+    use Family::*;
+    let (n, max_room_size) = match r.split_once("-s") {
+        Some((n, sz)) => (n, sz.parse::<i32>().map_err(|_| unknown(id))?),
+        None => (r, 10),
+    };
+    let n: i32 = n.strip_prefix('n').and_then(|n| n.parse().ok()).ok_or_else(|| unknown(id))?;
+    // minigrid registers MultiRoom-N4-S5-v0 with 6 rooms (v1 has 4).
+    let rooms = if n == 4 && max_room_size == 5 && version == 0 { 6 } else { n };
+    if rooms < 1 {
+        return Err(bad(id, "needs at least one room"));
+    }
+    if !(4..=25).contains(&max_room_size) {
+        return Err(bad(id, format!("room size S must be in 4..=25, got {max_room_size}")));
+    }
+    // A chain of rooms of side >= 4 sharing walls covers >= 9 cells per room of the
+    // 25 x 24 usable area, so more than 66 rooms can never be placed.
+    if rooms > 66 {
+        return Err(bad(id, format!("{rooms} rooms cannot fit in the 25 x 25 grid")));
+    }
+    Ok(MultiRoom { min_rooms: rooms, max_rooms: rooms, max_room_size })
+}
+
+/// `LockedRoom[Ss]`.
+fn parse_lockedroom(id: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let size =
+        if r.is_empty() { 19 } else { r.strip_prefix('s').and_then(|v| v.parse().ok()).ok_or_else(|| unknown(id))? };
+    check_side(id, "size", size, 10)?;
+    Ok(LockedRoom { size })
+}
+
+/// `Dynamic-Obstacles-[Random-]NxN`.
+fn parse_dynamic_obstacles(id: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let (random_start, r) = match r.strip_prefix("random-") {
+        Some(r) => (true, r),
+        None => (false, r),
+    };
+    let size = square(r).ok_or_else(|| unknown(id))?;
+    check_side(id, "size", size, 4)?;
+    // Registered sizes use size / 2 obstacles (5x5 -> 2, 8x8 -> 4, 16x16 -> 8).
+    Ok(DynamicObstacles { size, n_obstacles: size / 2, random_start })
+}
+
+/// `ObstructedMaze-{1Dl,1Dlh,1Dlhb,2Dl,2Dlh,2Dlhb,1Q,2Q,Full}`.
+fn parse_obstructedmaze(id: &str, r: &str, version: u32) -> Result<Family> {
+    use Family::*;
+    let (key_in_box, blocked) = (true, true);
+    Ok(match r {
+        "1dl" => ObstructedMaze1 { key_in_box: false, blocked: false },
+        "1dlh" => ObstructedMaze1 { key_in_box: true, blocked: false },
+        "1dlhb" => ObstructedMaze1 { key_in_box, blocked },
+        v @ ("2dl" | "2dlh" | "2dlhb" | "1q" | "2q" | "full") => {
+            let (agent_room, kib, bl, quarters, rooms_visited) = match v {
+                "2dl" => ((2, 1), false, false, 1, 4),
+                "2dlh" => ((2, 1), true, false, 1, 4),
+                "2dlhb" => ((2, 1), true, true, 1, 4),
+                "1q" => ((1, 1), true, true, 1, 5),
+                "2q" => ((2, 1), true, true, 2, 11),
+                _ => ((1, 1), true, true, 4, 25),
+            };
+            ObstructedMazeFull { agent_room, key_in_box: kib, blocked: bl, quarters, rooms_visited, v1: version >= 1 }
+        }
+        _ => return Err(unknown(id)),
+    })
+}
+
+/// `{Simple,Lava}CrossingSsNn` (the prefix already stripped).
+fn parse_crossing(id: &str, r: &str, lava: bool) -> Result<Family> {
+    use Family::*;
+    let (size, crossings) = two_numbers(r, 's', 'n').ok_or_else(|| unknown(id))?;
+    check_side(id, "size", size, 5)?;
+    if size % 2 == 0 {
+        return Err(bad(id, format!("size must be odd, got {size}")));
+    }
+    if crossings < 0 {
+        return Err(bad(id, "negative number of crossings"));
+    }
+    Ok(Crossing { size, crossings, lava })
+}
+
+/// `Fetch-NxN-Nk` and `PutNear-NxN-Nk` (the prefix already stripped).
+fn parse_objects(id: &str, fam_name: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let (sz, n) = r.split_once("-n").ok_or_else(|| unknown(id))?;
+    let size = square(sz).ok_or_else(|| unknown(id))?;
+    let objs: i32 = n.parse().map_err(|_| unknown(id))?;
+    check_side(id, "size", size, if fam_name == "Fetch" { 4 } else { 5 })?;
+    // Objects (plus the agent) must fit the interior; PutNear also needs distinct kinds.
+    let limit = ((size - 2) * (size - 2) - 1).min(if fam_name == "PutNear" { 18 } else { i32::MAX });
+    if objs < 1 || objs > limit {
+        return Err(bad(id, format!("number of objects must be in 1..={limit}, got {objs}")));
+    }
+    Ok(if fam_name == "Fetch" { Fetch { size, objs } } else { PutNear { size, objs } })
+}
+
+/// `MemorySn[Random]`.
+fn parse_memory(id: &str, r: &str) -> Result<Family> {
+    use Family::*;
+    let (n, random_length) = match r.strip_suffix("random") {
+        Some(n) => (n, true),
+        None => (r, false),
+    };
+    let size: i32 = n.parse().map_err(|_| unknown(id))?;
+    check_side(id, "size", size, 7)?;
+    if size % 2 == 0 {
+        return Err(bad(id, format!("size must be odd, got {size}")));
+    }
+    Ok(Memory { size, random_length })
 }
 
 impl EnvConfig {
     /// Derives size, step limit, visibility and action count as the MiniGrid constructors do.
     pub fn from_family(family: Family) -> Self {
         use Family::*;
-        let sq = |n: i32| (n * n) as u32;
-        let (name, w, h, max_steps, see, n_actions) = match &family {
-            Empty { size, random_start } => (
-                if *random_start { format!("Empty-Random-{size}x{size}") } else { format!("Empty-{size}x{size}") },
-                *size,
-                *size,
-                4 * sq(*size),
-                true,
-                7,
-            ),
-            DoorKey { size } => (format!("DoorKey-{size}x{size}"), *size, *size, 10 * sq(*size), false, 7),
-            KeyCorridor { room_size, rows } => (
-                format!("KeyCorridorS{room_size}R{rows}"),
-                (room_size - 1) * 3 + 1,
-                (room_size - 1) * rows + 1,
-                30 * sq(*room_size),
-                false,
-                7,
-            ),
-            MultiRoom { max_rooms, max_room_size, .. } => (
-                match (max_rooms, max_room_size) {
-                    // minigrid's own quirk: `MultiRoom-N4-S5-v0` has 6 rooms, `-v1` has 4.
-                    (6, 5) | (4, 5) => "MultiRoom-N4-S5".to_string(),
-                    (6, 10) => "MultiRoom-N6".to_string(),
-                    _ => format!("MultiRoom-N{max_rooms}-S{max_room_size}"),
-                },
-                25,
-                25,
-                20 * *max_rooms as u32,
-                false,
-                7,
-            ),
-            FourRooms => ("FourRooms".into(), 19, 19, 100, false, 7),
-            LockedRoom { size } => (
-                if *size == 19 { "LockedRoom".into() } else { format!("LockedRoomS{size}") },
-                *size,
-                *size,
-                10 * *size as u32,
-                false,
-                7,
-            ),
-            DynamicObstacles { size, random_start, .. } => (
-                if *random_start {
-                    format!("Dynamic-Obstacles-Random-{size}x{size}")
-                } else {
-                    format!("Dynamic-Obstacles-{size}x{size}")
-                },
-                *size,
-                *size,
-                4 * sq(*size),
-                true,
-                3,
-            ),
-            Unlock => ("Unlock".into(), 11, 6, 8 * 36, false, 7),
-            UnlockPickup => ("UnlockPickup".into(), 11, 6, 8 * 36, false, 7),
-            BlockedUnlockPickup => ("BlockedUnlockPickup".into(), 11, 6, 16 * 36, false, 7),
-            ObstructedMaze1 { key_in_box, blocked } => (
-                format!("ObstructedMaze-1Dl{}{}", if *key_in_box { "h" } else { "" }, if *blocked { "b" } else { "" }),
-                11,
-                6,
-                4 * 2 * 36,
-                false,
-                7,
-            ),
-            ObstructedMazeFull { key_in_box, blocked, quarters, rooms_visited, agent_room, .. } => {
-                let n = match (quarters, agent_room, key_in_box, blocked) {
-                    (1, (2, 1), false, _) => "2Dl".to_string(),
-                    (1, (2, 1), true, false) => "2Dlh".to_string(),
-                    (1, (2, 1), true, true) => "2Dlhb".to_string(),
-                    (1, _, _, _) => "1Q".to_string(),
-                    (2, _, _, _) => "2Q".to_string(),
-                    _ => "Full".to_string(),
-                };
-                (format!("ObstructedMaze-{n}"), 16, 16, 4 * *rooms_visited as u32 * 36, false, 7)
-            }
-            DistShift { strip2_row } => {
-                (format!("DistShift{}", if *strip2_row == 2 { 1 } else { 2 }), 9, 7, 4 * 9 * 7, true, 7)
-            }
-            LavaGap { size } => (format!("LavaGapS{size}"), *size, *size, 4 * sq(*size), false, 7),
-            Crossing { size, crossings, lava } => (
-                format!("{}CrossingS{size}N{crossings}", if *lava { "Lava" } else { "Simple" }),
-                *size,
-                *size,
-                4 * sq(*size),
-                false,
-                7,
-            ),
-            RedBlueDoors { size } => (format!("RedBlueDoors-{size}x{size}"), 2 * size, *size, 20 * sq(*size), false, 7),
-            Fetch { size, objs } => (format!("Fetch-{size}x{size}-N{objs}"), *size, *size, 5 * sq(*size), true, 7),
-            GoToDoor { size } => (format!("GoToDoor-{size}x{size}"), *size, *size, 4 * sq(*size), true, 7),
-            PutNear { size, objs } => {
-                (format!("PutNear-{size}x{size}-N{objs}"), *size, *size, 5 * *size as u32, true, 7)
-            }
-            Memory { size, random_length } => (
-                format!("MemoryS{size}{}", if *random_length { "Random" } else { "" }),
-                *size,
-                *size,
-                5 * sq(*size),
-                false,
-                7,
-            ),
-        };
+        let name = registered_name(&family);
+        let (w, h, max_steps, see, n_actions) = geometry(&family);
         let v1 =
             matches!(family, ObstructedMazeFull { v1: true, .. } | MultiRoom { max_rooms: 4, max_room_size: 5, .. });
         let id = format!("MiniGrid-{name}-v{}", if v1 { 1 } else { 0 });
@@ -571,6 +493,100 @@ impl EnvConfig {
     /// The registry family name (`"KeyCorridor"`, ...).
     pub fn family_name(&self) -> &'static str {
         family_name_of(&self.id).unwrap_or("MiniGrid")
+    }
+}
+
+/// The id's name part, between `MiniGrid-` and the version (`KeyCorridorS10R7`).
+fn registered_name(family: &Family) -> String {
+    use Family::*;
+    match family {
+        Empty { size, random_start } => {
+            if *random_start {
+                format!("Empty-Random-{size}x{size}")
+            } else {
+                format!("Empty-{size}x{size}")
+            }
+        }
+        DoorKey { size } => format!("DoorKey-{size}x{size}"),
+        KeyCorridor { room_size, rows } => format!("KeyCorridorS{room_size}R{rows}"),
+        MultiRoom { max_rooms, max_room_size, .. } => match (max_rooms, max_room_size) {
+            // minigrid's own quirk: `MultiRoom-N4-S5-v0` has 6 rooms, `-v1` has 4.
+            (6, 5) | (4, 5) => "MultiRoom-N4-S5".to_string(),
+            (6, 10) => "MultiRoom-N6".to_string(),
+            _ => format!("MultiRoom-N{max_rooms}-S{max_room_size}"),
+        },
+        FourRooms => "FourRooms".into(),
+        LockedRoom { size } => {
+            if *size == 19 {
+                "LockedRoom".into()
+            } else {
+                format!("LockedRoomS{size}")
+            }
+        }
+        DynamicObstacles { size, random_start, .. } => {
+            if *random_start {
+                format!("Dynamic-Obstacles-Random-{size}x{size}")
+            } else {
+                format!("Dynamic-Obstacles-{size}x{size}")
+            }
+        }
+        Unlock => "Unlock".into(),
+        UnlockPickup => "UnlockPickup".into(),
+        BlockedUnlockPickup => "BlockedUnlockPickup".into(),
+        ObstructedMaze1 { key_in_box, blocked } => {
+            format!("ObstructedMaze-1Dl{}{}", if *key_in_box { "h" } else { "" }, if *blocked { "b" } else { "" })
+        }
+        ObstructedMazeFull { key_in_box, blocked, quarters, agent_room, .. } => {
+            let n = match (quarters, agent_room, key_in_box, blocked) {
+                (1, (2, 1), false, _) => "2Dl".to_string(),
+                (1, (2, 1), true, false) => "2Dlh".to_string(),
+                (1, (2, 1), true, true) => "2Dlhb".to_string(),
+                (1, _, _, _) => "1Q".to_string(),
+                (2, _, _, _) => "2Q".to_string(),
+                _ => "Full".to_string(),
+            };
+            format!("ObstructedMaze-{n}")
+        }
+        DistShift { strip2_row } => format!("DistShift{}", if *strip2_row == 2 { 1 } else { 2 }),
+        LavaGap { size } => format!("LavaGapS{size}"),
+        Crossing { size, crossings, lava } => {
+            format!("{}CrossingS{size}N{crossings}", if *lava { "Lava" } else { "Simple" })
+        }
+        RedBlueDoors { size } => format!("RedBlueDoors-{size}x{size}"),
+        Fetch { size, objs } => format!("Fetch-{size}x{size}-N{objs}"),
+        GoToDoor { size } => format!("GoToDoor-{size}x{size}"),
+        PutNear { size, objs } => format!("PutNear-{size}x{size}-N{objs}"),
+        Memory { size, random_length } => format!("MemoryS{size}{}", if *random_length { "Random" } else { "" }),
+    }
+}
+
+/// `(width, height, max_steps, see_through_walls, n_actions)` as the family's constructor sets them.
+fn geometry(family: &Family) -> (i32, i32, u32, bool, u32) {
+    use Family::*;
+    let sq = |n: i32| (n * n) as u32;
+    match family {
+        Empty { size, .. } => (*size, *size, 4 * sq(*size), true, 7),
+        DoorKey { size } => (*size, *size, 10 * sq(*size), false, 7),
+        KeyCorridor { room_size, rows } => {
+            ((room_size - 1) * 3 + 1, (room_size - 1) * rows + 1, 30 * sq(*room_size), false, 7)
+        }
+        MultiRoom { max_rooms, .. } => (25, 25, 20 * *max_rooms as u32, false, 7),
+        FourRooms => (19, 19, 100, false, 7),
+        LockedRoom { size } => (*size, *size, 10 * *size as u32, false, 7),
+        DynamicObstacles { size, .. } => (*size, *size, 4 * sq(*size), true, 3),
+        Unlock => (11, 6, 8 * 36, false, 7),
+        UnlockPickup => (11, 6, 8 * 36, false, 7),
+        BlockedUnlockPickup => (11, 6, 16 * 36, false, 7),
+        ObstructedMaze1 { .. } => (11, 6, 4 * 2 * 36, false, 7),
+        ObstructedMazeFull { rooms_visited, .. } => (16, 16, 4 * *rooms_visited as u32 * 36, false, 7),
+        DistShift { .. } => (9, 7, 4 * 9 * 7, true, 7),
+        LavaGap { size } => (*size, *size, 4 * sq(*size), false, 7),
+        Crossing { size, .. } => (*size, *size, 4 * sq(*size), false, 7),
+        RedBlueDoors { size } => (2 * size, *size, 20 * sq(*size), false, 7),
+        Fetch { size, .. } => (*size, *size, 5 * sq(*size), true, 7),
+        GoToDoor { size } => (*size, *size, 4 * sq(*size), true, 7),
+        PutNear { size, .. } => (*size, *size, 5 * *size as u32, true, 7),
+        Memory { size, .. } => (*size, *size, 5 * sq(*size), false, 7),
     }
 }
 

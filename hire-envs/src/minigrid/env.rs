@@ -89,7 +89,7 @@ pub struct MiniGridEnv {
     /// Layout-mode replay of Dynamic-Obstacles: the recorded obstacle positions for the next
     /// step replace the random moves.
     pub(crate) forced_obstacles: Option<Vec<(i32, i32)>>,
-    pub(crate) scratch: super::generate::Scratch,
+    pub(crate) scratch: super::scratch::Scratch,
 }
 
 impl MiniGridEnv {

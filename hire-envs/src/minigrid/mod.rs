@@ -10,9 +10,12 @@
 //! fully observable.
 
 pub mod config;
+mod coverage;
 mod env;
 pub(crate) mod generate;
 pub mod object;
+pub mod render;
+mod scratch;
 pub mod trace;
 mod vec;
 pub mod verify;

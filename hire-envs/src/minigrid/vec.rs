@@ -3,6 +3,7 @@
 use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, VecEnv};
 
 use super::config::{self, Family};
+use super::coverage::Visits;
 use super::env::MiniGridEnv;
 
 /// A batch of MiniGrid envs stepped together with auto-reset.
@@ -25,6 +26,8 @@ pub struct MiniGridVec {
     finished: Vec<EpisodeStats>,
     ep_ret: Vec<f64>,
     ep_len: Vec<u64>,
+    /// What each env's current episode has covered (reported with the finished episode).
+    visits: Vec<Visits>,
     /// Dynamic-Obstacles maps every action id to a valid one; other families reject ids > 6.
     any_action: bool,
 }
@@ -56,6 +59,7 @@ impl MiniGridVec {
             finished: Vec::with_capacity(num_envs),
             ep_ret: vec![0.0; num_envs],
             ep_len: vec![0; num_envs],
+            visits: vec![Visits::default(); num_envs],
             any_action,
         };
         v.reset(0)?;
@@ -86,6 +90,7 @@ impl VecEnv for MiniGridVec {
         for (i, env) in self.envs.iter_mut().enumerate() {
             env.reset(Some(seed.wrapping_add(i as u64)))?;
             env.write_obs(&mut self.obs[i * n..(i + 1) * n]);
+            self.visits[i].start(env);
         }
         self.final_obs.copy_from_slice(&self.obs);
         self.rewards.fill(0.0);
@@ -117,17 +122,20 @@ impl VecEnv for MiniGridVec {
             self.truncated[i] = r.truncated;
             self.ep_ret[i] += r.reward;
             self.ep_len[i] += 1;
+            self.visits[i].record(env);
             if r.terminated || r.truncated {
                 self.finished.push(EpisodeStats {
                     env: i,
                     ret: self.ep_ret[i],
                     length: self.ep_len[i],
                     success: r.terminated && r.reward > 0.0,
+                    coverage: Some(self.visits[i].coverage()),
                 });
                 self.ep_ret[i] = 0.0;
                 self.ep_len[i] = 0;
                 env.reset(None)?;
                 env.write_obs(obs);
+                self.visits[i].start(env);
             } else {
                 obs.copy_from_slice(fin);
             }
@@ -161,7 +169,7 @@ impl VecEnv for MiniGridVec {
 
     fn render(&self, env: usize, tile: usize) -> Option<(usize, usize, Vec<u8>)> {
         let e = self.envs.get(env)?;
-        let img = crate::render::render_rgb(e, tile, true);
+        let img = super::render::render_rgb(e, tile, true);
         Some((img.height, img.width, img.data))
     }
 }

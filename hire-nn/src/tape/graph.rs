@@ -1,6 +1,6 @@
 //! The tape for networks that are not a plain chain (IMPALA: residual blocks and max pooling):
 //! a list of nodes evaluated in order, differentiated in reverse, with the same layer kernels as
-//! the chain ([`super::Layer`], one GEMM and one fused bias + activation pass each).
+//! the chain ([`super::chain::Layer`], one GEMM and one fused bias + activation pass each).
 //!
 //! ```text
 //! Relu:    y = max(x, 0)                  dx += dy * 1[y > 0]
@@ -13,10 +13,9 @@ use std::sync::Arc;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var, bail};
 
-use super::{
-    Layer, Mat, Pool, act_backward, bias_act, conv_weight_rows, gather_patches, gemm_into, layer_backward,
-    set_len_written, with_f32,
-};
+use super::chain::{INFER_FLOATS, Layer, conv_weight_rows, floats_per_row, gather_patches, layer_backward};
+use super::gemm::{Mat, act_backward, bias_act, gemm_into, set_len_written};
+use super::pool::{Pool, with_f32};
 
 /// One node; `src`, `a`, `b` index earlier nodes (node 0 is the input).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -237,8 +236,8 @@ fn out_size(graph: &Graph) -> usize {
 pub(crate) fn infer(graph: &Graph, pool: &Arc<Pool>, x: &Tensor) -> Result<Tensor> {
     let batch = batch_of(graph, x)?;
     // Node values and the layers' patch buffers, whichever is largest.
-    let per_row = graph.sizes.iter().copied().max().unwrap_or(1).max(super::floats_per_row(&graph.layers));
-    let chunk = (super::INFER_FLOATS / per_row).max(1);
+    let per_row = graph.sizes.iter().copied().max().unwrap_or(1).max(floats_per_row(&graph.layers));
+    let chunk = (INFER_FLOATS / per_row).max(1);
     let o = out_size(graph);
     let mut out = Vec::with_capacity(batch * o);
     for start in (0..batch).step_by(chunk) {

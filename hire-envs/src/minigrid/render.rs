@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 
 use hire_core::{Error, Result};
 
-use crate::minigrid::object::{self as obj, ty};
-use crate::minigrid::{DIR_TO_VEC, MiniGridEnv, VIEW};
+use super::env::{DIR_TO_VEC, MiniGridEnv, VIEW};
+use super::object::{self as obj, ty};
 
 /// An RGB image, row-major, 3 bytes per pixel.
 #[derive(Debug, Clone, PartialEq, Eq)]

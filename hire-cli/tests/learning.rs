@@ -1,0 +1,89 @@
+//! Seeded learning tests of the whole stack (env, reward modules, fusion, PPO) through the `hire`
+//! binary, in the shape of hire-ppo's learning tests: 16 envs x 128 steps, the library's small
+//! `espeholt` networks (latent 128) for the policy and every module.
+//!
+//! With the paper's literal mixing (`mixing = "paper"`: one value head, episodic returns) the
+//! same run ends near 0.01-0.02: the bonus pays the agent to avoid the goal. These tests pin the
+//! default, two-head mixing (docs/study-minigrid.md has the study behind it).
+
+use std::path::Path;
+use std::process::Command;
+
+fn run(spec: &str, env: &str, steps: u64, seed: u64, extra: &[&str], out: &Path) -> serde_json::Value {
+    let mut args: Vec<String> = ["run", spec, "--env", env, "--steps", &steps.to_string(), "--seed", &seed.to_string()]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.extend(
+        ["--num-envs", "16", "--set", "num_steps=128", "--set", "network=espeholt", "--threads", "1", "--quiet"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    for m in ["ngu", "re3", "icm", "e3b"] {
+        args.extend(["--set".into(), format!("{m}.encoder=espeholt"), "--set".into(), format!("{m}.latent=128")]);
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args.extend(["--out".into(), out.display().to_string()]);
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_hire")).args(&args).env("RAYON_NUM_THREADS", "1").output().expect("run hire");
+    assert!(o.status.success(), "hire {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let summary = walk(out).expect("summary.json under the run directory");
+    serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap()
+}
+
+fn walk(dir: &Path) -> Option<std::path::PathBuf> {
+    for e in std::fs::read_dir(dir).ok()?.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            if let Some(s) = walk(&p) {
+                return Some(s);
+            }
+        } else if p.file_name().is_some_and(|n| n == "summary.json") {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// The paper's mission, hybrid: Cycle over NGU, RE3 and ICM with hire's defaults learns the
+/// sparse DoorKey-5x5 as extrinsic-only PPO does (0.96 there).
+#[test]
+fn cycle_n_r_i_with_defaults_reaches_0_8_on_doorkey_5x5_within_500k_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run("C(N,R,I)", "DoorKey-5x5", 500_000, 0, &[], tmp.path());
+    let ret = s["return_mean"].as_f64().unwrap();
+    let success = s["success_rate"].as_f64().unwrap();
+    assert!(ret >= 0.8 && success >= 0.9, "last-100-episode return {ret:.3}, success {success:.2}");
+}
+
+fn metrics_last(out: &Path) -> serde_json::Value {
+    let summary = walk(out).unwrap();
+    let text = std::fs::read_to_string(summary.with_file_name("metrics.jsonl")).unwrap();
+    serde_json::from_str(text.lines().last().unwrap()).unwrap()
+}
+
+fn random_cells(env: &str) -> f64 {
+    let o = Command::new(env!("CARGO_BIN_EXE_hire"))
+        .args(["env", "coverage", "--env", env, "--episodes", "500"])
+        .output()
+        .expect("run hire");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+    let at = text.find(" cells").expect("a cells figure");
+    text[..at].rsplit(' ').next().unwrap().parse().unwrap()
+}
+
+/// The exploration diagnostic: an intrinsic-only RE3 run (no extrinsic reward at all) visits
+/// clearly more distinct cells per episode of FourRooms than a uniform-random policy does
+/// (measured: ~31 against ~9 after 100k steps).
+#[test]
+fn intrinsic_only_re3_covers_more_cells_than_a_random_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    run("R", "FourRooms", 100_000, 0, &["--set", "mode=intrinsic"], tmp.path());
+    let last = metrics_last(tmp.path());
+    let cells = last["explore_cells"].as_f64().expect("explore_cells in metrics.jsonl");
+    let states = last["explore_states"].as_f64().unwrap();
+    let random = random_cells("FourRooms");
+    assert!(states >= cells, "{states} states < {cells} cells");
+    assert!(cells >= 2.0 * random, "RE3 alone covers {cells:.1} cells per episode, random {random:.1}");
+}

@@ -1,0 +1,286 @@
+//! A plain chain of layers (im2col conv stacks, MLPs): the forward pass, what it keeps, and its
+//! tape's backward, layer by layer.
+
+use std::sync::Arc;
+
+use candle_core::backprop::GradStore;
+use candle_core::{Result, Tensor, bail};
+
+use super::activations::Act;
+use super::gemm::{Mat, act_backward, bias_act, gemm_into, matmul, matmul_new, set_len_written};
+use super::pool::{Pool, with_f32};
+use crate::im2col::Geometry;
+
+/// One layer of a plain stack: a convolution (`geo` set, weight `(O, C, k, k)`) or a dense layer
+/// (weight `(O, I)`), each with bias `(O)`.
+#[derive(Debug, Clone)]
+pub(crate) struct Layer {
+    pub geo: Option<Geometry>,
+    pub weight: Tensor,
+    pub bias: Tensor,
+    pub act: Act,
+}
+
+impl Layer {
+    pub(super) fn out(&self) -> usize {
+        self.bias.elem_count()
+    }
+
+    /// Columns of the layer's input rows (patch length or input width).
+    pub(super) fn k(&self) -> usize {
+        self.weight.elem_count() / self.out().max(1)
+    }
+}
+
+/// Conv weight `(O, C, k, k)` as `(O, k * k * C)` in patch-column order `(dy, dx, c)`.
+pub(super) fn conv_weight_rows(w: &[f32], o: usize, c: usize, k: usize, dst: &mut [f32]) {
+    for oi in 0..o {
+        for ci in 0..c {
+            for dy in 0..k {
+                for dx in 0..k {
+                    dst[oi * k * k * c + (dy * k + dx) * c + ci] = w[((oi * c + ci) * k + dy) * k + dx];
+                }
+            }
+        }
+    }
+}
+
+/// The inverse of [`conv_weight_rows`].
+fn conv_weight_unrows(rows: &[f32], o: usize, c: usize, k: usize) -> Vec<f32> {
+    let mut w = vec![0f32; rows.len()];
+    for oi in 0..o {
+        for ci in 0..c {
+            for dy in 0..k {
+                for dx in 0..k {
+                    w[((oi * c + ci) * k + dy) * k + dx] = rows[oi * k * k * c + (dy * k + dx) * c + ci];
+                }
+            }
+        }
+    }
+    w
+}
+
+/// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst` (every value written).
+pub(super) fn gather_patches(g: &Geometry, batch: usize, x: &[f32], dst: &mut [f32]) {
+    g.gather(batch, g.k * g.k * g.c, x, dst);
+}
+
+/// Scatter-add patch-row gradients back onto the NHWC input gradient `dst` (cleared first).
+fn scatter_patches(g: &Geometry, batch: usize, cols: &[f32], dst: &mut [f32]) {
+    g.scatter_add(batch, g.k * g.k * g.c, cols, dst);
+}
+
+/// What one layer keeps for the backward pass.
+pub(super) struct Saved {
+    /// The layer's input rows when they are not the previous output (patches, or the network input).
+    pub(super) rows: Option<Vec<f32>>,
+    /// Post-activation output (`None` for the last layer: it lives in the output Var).
+    pub(super) out: Option<Vec<f32>>,
+    /// Conv weight in patch-row order.
+    pub(super) wrows: Option<Vec<f32>>,
+}
+
+/// Forward pass of `layers` over `batch` inputs `x`; returns the output `(batch, O_last)` values
+/// and, when `keep`, everything the backward pass needs.
+pub(super) fn forward(
+    layers: &[Layer],
+    pool: &Pool,
+    x: &Tensor,
+    batch: usize,
+    keep: bool,
+) -> Result<(Vec<f32>, Vec<Saved>)> {
+    let mut saved: Vec<Saved> = Vec::with_capacity(layers.len());
+    // The current activation: the network input (borrowed) or the previous layer's output.
+    let mut cur: Option<Vec<f32>> = None;
+    let last = layers.len() - 1;
+    for (i, l) in layers.iter().enumerate() {
+        let (o, k) = (l.out(), l.k());
+        // A conv's input rows are the patches of the current activation; a dense layer's are
+        // the activation itself.
+        let (r, mut rows_buf, wrows) = match l.geo {
+            Some(g) => {
+                let r = batch * g.ho * g.wo;
+                let mut p = pool.take(r * k);
+                match &cur {
+                    Some(v) => gather_patches(&g, batch, v, &mut p),
+                    None => with_f32(x, |v| gather_patches(&g, batch, v, &mut p))?,
+                }
+                let mut wr = pool.take(o * k);
+                with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
+                (r, Some(p), Some(wr))
+            }
+            None => (batch, None, None),
+        };
+        // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
+        let mut y = if i == last { Vec::with_capacity(r * o) } else { pool.take(r * o) };
+        let gemm = |a: &[f32], y: &mut Vec<f32>| -> Result<()> {
+            // Into the vector's spare capacity (the pooled ones are already long enough).
+            let dst = y.as_mut_ptr();
+            match &wrows {
+                Some(wr) => gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(wr, k)),
+                None => with_f32(&l.weight, |w| gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
+            }
+            if y.len() < r * o {
+                set_len_written(y, r * o);
+            }
+            Ok(())
+        };
+        match (&rows_buf, &cur) {
+            (Some(p), _) => gemm(p, &mut y)?,
+            (None, Some(v)) => gemm(v, &mut y)?,
+            (None, None) => with_f32(x, |v| gemm(v, &mut y))??,
+        }
+        with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
+        // The previous activation is this layer's input: keep it (dense) or recycle it.
+        let prev = cur.replace(y);
+        if keep {
+            if let Some(s) = saved.last_mut() {
+                s.out = prev;
+            } else if l.geo.is_none() {
+                // A dense first layer reads the network input: copy it, the caller may drop x.
+                let mut v = pool.take(batch * k);
+                with_f32(x, |xs| v.copy_from_slice(&xs[..batch * k]))?;
+                rows_buf = Some(v);
+            }
+            saved.push(Saved { rows: rows_buf, out: None, wrows });
+        } else {
+            prev.into_iter().chain(rows_buf).chain(wrows).for_each(|b| pool.put(b));
+        }
+    }
+    Ok((cur.unwrap_or_default(), saved))
+}
+
+/// Check `x` against the first layer and return the batch size.
+pub(super) fn batch_of(layers: &[Layer], x: &Tensor) -> Result<usize> {
+    let Some(first) = layers.first() else { bail!("tape: no layers") };
+    let dims = x.dims();
+    let per: usize = dims.iter().skip(1).product();
+    let want = match first.geo {
+        Some(g) => g.h * g.w * g.c,
+        None => first.k(),
+    };
+    if dims.is_empty() || per != want {
+        bail!("tape: input {dims:?} does not match the first layer ({want} values per row)");
+    }
+    Ok(dims[0])
+}
+
+/// Largest buffer (patches or output, in f32 values) one input row needs.
+pub(super) fn floats_per_row(layers: &[Layer]) -> usize {
+    let per = |l: &Layer| match l.geo {
+        Some(g) => g.ho * g.wo * l.k().max(l.out()),
+        None => l.k().max(l.out()),
+    };
+    layers.iter().map(per).max().unwrap_or(1).max(1)
+}
+
+/// Inference buffers stay under this many f32 values (64 MiB): big frames go in chunks.
+pub(super) const INFER_FLOATS: usize = 16 << 20;
+
+/// The tape of a plain chain of layers.
+pub(super) struct ChainTape {
+    pub(super) layers: Vec<Layer>,
+    pub(super) saved: Vec<Saved>,
+    pub(super) out: Tensor,
+    pub(super) batch: usize,
+    pub(super) pool: Arc<Pool>,
+}
+
+/// Add `g` to the gradient of `t` in `grads`.
+fn accumulate(grads: &mut GradStore, t: &Tensor, g: Tensor) -> Result<()> {
+    let g = match grads.get(t) {
+        Some(prev) => (prev + g)?,
+        None => g,
+    };
+    grads.insert(t, g);
+    Ok(())
+}
+
+impl ChainTape {
+    pub(super) fn backward(self, grads: &mut GradStore) -> Result<()> {
+        let Some(gout) = grads.remove(&self.out) else {
+            self.recycle();
+            return Ok(());
+        };
+        let last = self.layers.len() - 1;
+        let mut g = self.pool.take(self.batch * self.layers[last].out());
+        with_f32(&gout.contiguous()?, |v| g.copy_from_slice(v))?;
+        drop(gout);
+        for i in (0..self.layers.len()).rev() {
+            let (l, s) = (&self.layers[i], &self.saved[i]);
+            let o = l.out();
+            let db = match &s.out {
+                Some(y) => act_backward(&mut g, y, l.act, o),
+                None => with_f32(&self.out, |y| act_backward(&mut g, y, l.act, o))?,
+            };
+            // This layer's input rows: its own (patches / network input) or the previous output.
+            let rows: &[f32] = match (&s.rows, i) {
+                (Some(p), _) => p,
+                (None, 0) => bail!("tape: first layer input missing"),
+                (None, _) => match &self.saved[i - 1].out {
+                    Some(y) => y,
+                    None => bail!("tape: layer {i} input missing"),
+                },
+            };
+            let wrows = s.wrows.as_deref();
+            if let Some(dx) = layer_backward(l, &g, db, rows, wrows, self.batch, i > 0, &self.pool, grads)? {
+                self.pool.put(std::mem::replace(&mut g, dx));
+            }
+        }
+        self.pool.put(g);
+        self.recycle();
+        Ok(())
+    }
+
+    fn recycle(self) {
+        for s in self.saved {
+            s.rows.into_iter().chain(s.out).chain(s.wrows).for_each(|b| self.pool.put(b));
+        }
+    }
+}
+
+/// One layer's backward from `g`, the gradient of its output already through the activation
+/// (whose bias gradient `db` is): adds the weight and bias gradients to `grads` and, when
+/// `need_dx`, returns the gradient of the layer's input. `rows` are the layer's input rows
+/// (patches for a conv), `wrows` a conv's weight in patch-row order.
+pub(super) fn layer_backward(
+    l: &Layer,
+    g: &[f32],
+    db: Vec<f32>,
+    rows: &[f32],
+    wrows: Option<&[f32]>,
+    batch: usize,
+    need_dx: bool,
+    pool: &Pool,
+    grads: &mut GradStore,
+) -> Result<Option<Vec<f32>>> {
+    let (o, k) = (l.out(), l.k());
+    let r = g.len() / o.max(1);
+    let dw = matmul_new(o, k, r, Mat::t(g, o), Mat::rows(rows, k));
+    let dx = if need_dx {
+        let mut dp = pool.take(r * k);
+        match wrows {
+            Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(wr, k)),
+            None => with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(w, k)))?,
+        }
+        Some(match l.geo {
+            Some(geo) => {
+                let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
+                scatter_patches(&geo, batch, &dp, &mut dx);
+                pool.put(dp);
+                dx
+            }
+            None => dp,
+        })
+    } else {
+        None
+    };
+    let dw = match l.geo {
+        Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),
+        None => dw,
+    };
+    let dev = l.weight.device();
+    accumulate(grads, &l.weight, Tensor::from_vec(dw, l.weight.shape(), dev)?)?;
+    accumulate(grads, &l.bias, Tensor::from_vec(db, o, dev)?)?;
+    Ok(dx)
+}

@@ -1,0 +1,182 @@
+//! RIDE, rewarding impact-driven exploration (Raileanu and Rocktäschel, *RIDE: Rewarding
+//! Impact-Driven Exploration for Procedurally-Generated Environments*, 2020).
+//!
+//! ```text
+//! I_t = ||phi(s_{t+1}) - phi(s_t)||_2 / sqrt(N_ep(s_{t+1}))
+//! ```
+//!
+//! `phi` is ICM's embedding, trained after scoring by inverse and forward dynamics
+//! (`CE(IDM(phi(s_t), phi(s_{t+1})), a_t) + MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`, the
+//! paper's `L_inv + L_fw`); this module holds an [`Icm`] for it and reuses its networks, training
+//! and configuration ([`RideConfig`] is [`IcmConfig`]). `N_ep(s_{t+1})` counts exact observations
+//! within the current episode of the env, reset at episode starts ([`crate::visits`]).
+//!
+//! Choices (README, faithfulness table): the paper's form, the L2 norm of the impact divided by
+//! the square root of exact episodic counts. RLeXplore's RIDE squares the impact (a mean of
+//! squares) and replaces the count with NGU's k-NN pseudo-count. As hire's ICM, the forward loss
+//! does not pull `phi(s_{t+1})` (detached target): a forward loss that may move both ends shrinks
+//! the very distances RIDE rewards. Defaults: ICM's (obs none, reward RMS).
+
+use std::path::Path;
+
+use hire_core::norm::RewardScaler;
+use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
+use serde::{Deserialize, Serialize};
+
+use crate::common::*;
+use crate::icm::{Icm, IcmConfig};
+use crate::knn::sq_dist;
+use crate::visits::EpisodicCounts;
+
+/// RIDE configuration: ICM's, for the same embedding (`rwd_norm` normalises RIDE's reward).
+pub type RideConfig = IcmConfig;
+
+/// The RIDE reward from embeddings `e` (`dim` per row; row `k` is `phi(s_t)` of transition `k`,
+/// row `next_idx[k]` its `phi(s_{t+1})`) and the episodic counts `N_ep(s_{t+1})`.
+pub fn impact_over_counts(e: &[f32], dim: usize, next_idx: &[u32], visits: &[u32]) -> Vec<f32> {
+    let row = |j: usize| &e[j * dim..(j + 1) * dim];
+    next_idx
+        .iter()
+        .zip(visits)
+        .enumerate()
+        .map(|(k, (&j, &n))| sq_dist(row(j as usize), row(k)).sqrt() / (n.max(1) as f32).sqrt())
+        .collect()
+}
+
+#[derive(Serialize, Deserialize)]
+struct State {
+    scaler: RewardScaler,
+    counts: EpisodicCounts,
+}
+
+/// The RIDE module.
+pub struct Ride {
+    embedding: Icm,
+    scaler: RewardScaler,
+    counts: EpisodicCounts,
+}
+
+impl Ride {
+    pub fn new(ctx: &RewardContext, cfg: RideConfig) -> Result<Self> {
+        let scaler = RewardScaler::new(cfg.rwd_norm);
+        Ok(Self { embedding: Icm::new(ctx, cfg)?, scaler, counts: EpisodicCounts::new(ctx.num_envs) })
+    }
+
+    /// Raw rewards of a rollout (before the reward normaliser); counts the rollout's visits.
+    pub fn raw(&mut self, r: &Rollout) -> Result<Vec<f32>> {
+        let (e, next_idx) = self.embedding.embed_pairs(r)?;
+        let dim = e.dims()[1];
+        let e = to_vec(&e)?;
+        let visits = self.counts.visit_next(r);
+        Ok(impact_over_counts(&e, dim, &next_idx, &visits))
+    }
+}
+
+impl IntrinsicReward for Ride {
+    fn name(&self) -> &str {
+        "ride"
+    }
+
+    fn wants_obs_warmup(&self) -> bool {
+        self.embedding.wants_obs_warmup()
+    }
+
+    fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()> {
+        self.embedding.warmup(obs, count)
+    }
+
+    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
+        let mut raw = self.raw(r)?;
+        self.scaler.scale(&mut raw);
+        RewardMatrix::from_vec(r.num_steps, r.num_envs, raw)
+    }
+
+    fn update(&mut self, r: &Rollout) -> Result<UpdateStats> {
+        self.embedding.update(r)
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        self.embedding.save(dir)?;
+        save_json(&dir.join("ride.json"), &State { scaler: self.scaler.clone(), counts: self.counts.clone() })
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        let st: State = load_json(&dir.join("ride.json"))?;
+        self.embedding.load(dir)?;
+        self.scaler = st.scaler;
+        self.counts = st.counts;
+        Ok(())
+    }
+}
+
+fn default_config() -> serde_json::Value {
+    serde_json::to_value(RideConfig::default()).unwrap_or_default()
+}
+
+fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
+    Ok(Box::new(Ride::new(ctx, parse_config("ride", cfg)?)?))
+}
+
+hire_core::inventory::submit! {
+    hire_core::RewardEntry {
+        name: "ride",
+        code: None,
+        display: "RIDE",
+        summary: "impact ||phi(s') - phi(s)|| / sqrt(N_ep(s')) in an ICM embedding, exact episodic counts",
+        crate_name: env!("CARGO_PKG_NAME"),
+        paper_order: None,
+        default_config,
+        build,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hire_core::{ActionSpace, Device, ObsData, ObsSpace};
+
+    #[test]
+    fn impact_is_the_norm_of_the_embedding_step_over_sqrt_count() {
+        // Rows: phi(s_0) = (0, 0), phi(s_1) = (3, 4), phi(s_2) = (3, 0); transitions 0 -> 1, 1 -> 2,
+        // 2 -> 0 with counts 1, 4, 2.
+        let e = [0.0, 0.0, 3.0, 4.0, 3.0, 0.0];
+        let got = impact_over_counts(&e, 2, &[1, 2, 0], &[1, 4, 2]);
+        let want = [5.0, 4.0 / 2.0, 3.0 / 2f32.sqrt()];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{got:?} vs {want:?}");
+        }
+    }
+
+    /// One env of 1-vectors `obs`, `next`, with episode starts.
+    fn rollout(obs: &[f32], next: &[f32], starts: &[bool]) -> Rollout {
+        let mut r = Rollout::new(obs.len(), 1, ObsSpace::vector(1), ActionSpace { n: 3 });
+        r.obs = ObsData::F32(obs.to_vec());
+        r.next_obs = ObsData::F32(next.to_vec());
+        r.episode_start = starts.to_vec();
+        r
+    }
+
+    #[test]
+    fn module_divides_the_embedding_step_by_episodic_counts() {
+        let ctx = RewardContext {
+            obs_space: ObsSpace::vector(1),
+            action_space: ActionSpace { n: 3 },
+            num_envs: 1,
+            num_steps: 5,
+            seed: 3,
+            device: Device::Cpu,
+        };
+        let mut m = Ride::new(&ctx, RideConfig { latent: Some(8), ..Default::default() }).unwrap();
+        // 1 -> 2 -> 1 -> 2, then a new episode 1 -> 2 -> 1. Every step has the same impact d; the
+        // counts of s_{t+1} are 1, 2, 2, then (after the reset) 1, 2.
+        let r = rollout(&[1.0, 2.0, 1.0, 1.0, 2.0], &[2.0, 1.0, 2.0, 2.0, 1.0], &[true, false, false, true, false]);
+        let got = m.raw(&r).unwrap();
+        let d = got[0];
+        assert!(d > 0.0);
+        let h = d / 2f32.sqrt();
+        let want = [d, h, h, d, h];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() <= 1e-5 * w.max(1.0), "{got:?} vs {want:?}");
+        }
+    }
+}

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The MiniGrid study of docs/study-minigrid.md: extrinsic-only, the four paper rewards alone, and
+# the four fusions of N, R, I on sparse MiniGrid, several seeds each, then `hire report`.
+#
+#   scripts/study-minigrid.sh                      # every env, seeds 0..5
+#   ENVS=DoorKey-8x8 SEEDS=0..3 scripts/study-minigrid.sh   # one step of it
+#
+# `hire sweep` skips every run that already has a summary.json, so the study can be run in steps
+# (each step committed: summary.json and metrics.jsonl of every run, never checkpoints) and
+# continued from a fresh clone. Networks: the library's small `espeholt` encoder (latent 128) for
+# the policy and every module, ~5x cheaper than the MiniGrid encoder; rollouts 32 envs x 32 steps.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+ENVS="${ENVS:-DoorKey-8x8,KeyCorridorS3R3,MultiRoom-N4-S5}"
+SEEDS="${SEEDS:-0..5}"
+STEPS="${STEPS:-1000000}"
+JOBS="${JOBS:-2}"
+OUT="${OUT:-docs/study-minigrid/runs}"
+SPECS="${SPECS:-extrinsic;C(N,R,I);N;R;I;E;S(N,R,I);M(N,R,I);P(N,R,I)}"
+# Extra `hire run` arguments, e.g. EXTRA="--set mixing=paper" for the paper's literal formula.
+EXTRA="${EXTRA:-}"
+
+# HIRE=path/to/hire uses a binary already built; otherwise build this checkout's.
+if [[ -z "${HIRE:-}" ]]; then
+    cargo build --release --locked -p hire-cli
+    HIRE=target/release/hire
+fi
+
+nets=(--set network=espeholt)
+for m in ngu re3 icm e3b; do
+    nets+=(--set "$m.encoder=espeholt" --set "$m.latent=128")
+done
+
+export RAYON_NUM_THREADS=1
+start=$(date +%s)
+# shellcheck disable=SC2086 # EXTRA is a list of words on purpose
+"$HIRE" sweep --specs "$SPECS" --envs "$ENVS" --seeds "$SEEDS" --steps "$STEPS" \
+    --jobs "$JOBS" --threads 1 --out "$OUT" -- --num-envs 32 "${nets[@]}" $EXTRA
+# Checkpoints are for resuming interrupted runs; the study keeps only the small files.
+find "$OUT" -type d -name checkpoints -prune -exec rm -rf {} +
+"$HIRE" report "$OUT" --out "${OUT%/runs}/report"
+echo "study step done in $(( $(date +%s) - start )) s: envs $ENVS, seeds $SEEDS, $STEPS steps"
