@@ -595,12 +595,10 @@ proptest! {
     }
 }
 
-/// Found by `ppo_set_never_panics`, in hire-ppo/src/config.rs (not changed here: reported to the
-/// lead). `PpoConfig::batch_size` multiplies `num_envs * num_steps` unchecked, so a large
-/// `--set num_envs=...` overflows (a panic in debug builds, a wrapped size in release).
-/// `hire run` refuses such sizes before calling into PpoConfig (`run_resolver_never_panics`).
+/// Found by `ppo_set_never_panics`: `PpoConfig::batch_size` multiplied `num_envs * num_steps`
+/// unchecked, so a large `--set num_envs=...` overflowed (a panic in debug builds, a wrapped
+/// size in release). Validation now bounds both before anything multiplies them.
 #[test]
-#[ignore = "panics in hire-ppo/src/config.rs: reported to the lead"]
 fn ppo_set_huge_num_envs_is_an_error() {
     let mut cfg = PpoConfig::minigrid();
     assert!(cfg.set("num_envs", "1152921504606846976").is_err());

@@ -143,6 +143,11 @@ impl Default for PpoConfig {
 }
 
 impl PpoConfig {
+    /// Largest `num_envs` accepted.
+    pub const MAX_ENVS: usize = 1 << 16;
+    /// Largest rollout (`num_envs * num_steps`) accepted.
+    pub const MAX_BATCH: usize = 1 << 24;
+
     /// Preset names.
     pub const PRESETS: [&'static str; 4] = ["minigrid", "procgen", "ale5", "classic"];
 
@@ -334,6 +339,17 @@ impl PpoConfig {
                 return bad(f, "at least 1", v);
             }
         }
+        // Sizes a machine can hold: the rollout buffers are `num_envs * num_steps` long.
+        if self.num_envs > Self::MAX_ENVS {
+            return bad("num_envs", &format!("at most {}", Self::MAX_ENVS), self.num_envs);
+        }
+        if self.num_envs.checked_mul(self.num_steps).is_none_or(|b| b > Self::MAX_BATCH) {
+            return bad(
+                "num_steps",
+                &format!("such that num_envs * num_steps is at most {}", Self::MAX_BATCH),
+                self.num_steps,
+            );
+        }
         if self.minibatch_size > self.batch_size() {
             return bad(
                 "minibatch_size",
@@ -452,6 +468,8 @@ mod tests {
             ("lr", "-1", "`lr` must be a positive number"),
             ("gamma", "1.5", "`gamma` must be in (0, 1]"),
             ("num_envs", "0", "`num_envs` must be at least 1"),
+            ("num_envs", "1152921504606846976", "`num_envs` must be at most 65536"),
+            ("num_steps", "100000000", "num_envs * num_steps is at most"),
             ("minibatch_size", "100000", "`minibatch_size` must be at most"),
             ("kappa", "1", "`kappa` must be in [0, 1)"),
             ("network", "resnet", "`network` must be"),

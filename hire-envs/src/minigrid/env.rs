@@ -66,6 +66,20 @@ pub(crate) struct Task {
     pub obstacles: Vec<(i32, i32)>,
 }
 
+/// What the family rules before the base step record for the rules after it.
+#[derive(Debug, Clone, Copy, Default)]
+struct PreStep {
+    /// RedBlueDoors: the red door was open before the step.
+    red_before: bool,
+    /// RedBlueDoors: the blue door was open before the step.
+    blue_before: bool,
+    /// PutNear: the agent carried something before the step.
+    carrying_before: bool,
+    /// Dynamic-Obstacles: the front cell held an object other than the goal (walls included)
+    /// before the obstacles moved.
+    not_clear: bool,
+}
+
 /// One MiniGrid environment (a port of `MiniGridEnv` and its subclasses).
 #[derive(Debug, Clone)]
 pub struct MiniGridEnv {
@@ -272,12 +286,23 @@ impl MiniGridEnv {
 
     /// Advances the state by one action without building the observation.
     pub fn step_core(&mut self, action: u32) -> Result<StepResult> {
+        let (a, pre) = self.rules_before_step(action);
+        if a > action::DONE {
+            return Err(Error::Env(format!(
+                "invalid action {action} for {} (valid: 0..{})",
+                self.cfg.id, self.cfg.n_actions
+            )));
+        }
+        let (mut r, front) = self.base_step(a);
+        self.rules_after_step(a, pre, front, &mut r);
+        Ok(r)
+    }
+
+    /// Family rules that act before the base step: the action actually taken and what the
+    /// rules after it need to know.
+    fn rules_before_step(&mut self, action: u32) -> (u32, PreStep) {
         let mut a = action;
-        // Family rules that act before the base step.
-        let mut red_before = false;
-        let mut blue_before = false;
-        let mut pre_carrying = false;
-        let mut not_clear = false;
+        let mut pre = PreStep::default();
         match self.cfg.family {
             Family::DynamicObstacles { .. } => {
                 if a >= self.cfg.n_actions {
@@ -286,25 +311,22 @@ impl MiniGridEnv {
                 let (fx, fy) = self.front();
                 let c = self.cell(fx, fy);
                 // Decided before the obstacles move: any object but the goal (walls included).
-                not_clear = c != obj::EMPTY && obj::type_of(c) != ty::GOAL;
+                pre.not_clear = c != obj::EMPTY && obj::type_of(c) != ty::GOAL;
                 self.move_obstacles();
             }
             Family::Memory { .. } if a == action::PICKUP => a = action::TOGGLE,
             Family::RedBlueDoors { .. } => {
-                red_before = self.door_open(self.task.door_a);
-                blue_before = self.door_open(self.task.door_b);
+                pre.red_before = self.door_open(self.task.door_a);
+                pre.blue_before = self.door_open(self.task.door_b);
             }
-            Family::PutNear { .. } => pre_carrying = self.carrying != obj::EMPTY,
+            Family::PutNear { .. } => pre.carrying_before = self.carrying != obj::EMPTY,
             _ => {}
         }
-        if a > action::DONE {
-            return Err(Error::Env(format!(
-                "invalid action {action} for {} (valid: 0..{})",
-                self.cfg.id, self.cfg.n_actions
-            )));
-        }
+        (a, pre)
+    }
 
-        // Base step (MiniGridEnv.step).
+    /// Base step (MiniGridEnv.step): returns the result and the cell in front before the move.
+    fn base_step(&mut self, a: u32) -> (StepResult, (i32, i32)) {
         self.step_count += 1;
         let mut reward = 0.0;
         let mut terminated = false;
@@ -348,37 +370,41 @@ impl MiniGridEnv {
                     self.task.target = Target::At(fx, fy);
                 }
             }
-            action::TOGGLE => match obj::type_of(c) {
-                ty::DOOR => {
-                    let col = obj::color_of(c);
-                    self.cells[fi] = match obj::state_of(c) {
-                        obj::state::LOCKED => {
-                            // Only a key of the same color unlocks, and it opens at once.
-                            if self.carrying == obj::code(ty::KEY, col, 0) {
-                                obj::door(col, obj::state::OPEN)
-                            } else {
-                                c
-                            }
-                        }
-                        obj::state::OPEN => obj::door(col, obj::state::CLOSED),
-                        _ => obj::door(col, obj::state::OPEN),
-                    };
-                }
-                ty::BOX => {
-                    // The box is replaced by its contents (nothing for an empty box).
-                    self.cells[fi] = self.inner[fi];
-                    self.inner[fi] = 0;
-                    if self.task.target == Target::At(fx, fy) {
-                        self.task.target = Target::None;
-                    }
-                }
-                _ => {}
-            },
+            action::TOGGLE => self.toggle(fi, c, (fx, fy)),
             _ => {}
         }
         let truncated = self.step_count >= self.cfg.max_steps;
+        (StepResult { reward, terminated, truncated }, (fx, fy))
+    }
 
-        // Family rules after the base step.
+    /// The toggle action on the front cell `c` at index `fi`.
+    fn toggle(&mut self, fi: usize, c: u8, (fx, fy): (i32, i32)) {
+        match obj::type_of(c) {
+            ty::DOOR => {
+                let col = obj::color_of(c);
+                self.cells[fi] = match obj::state_of(c) {
+                    obj::state::LOCKED => {
+                        // Only a key of the same color unlocks, and it opens at once.
+                        if self.carrying == obj::code(ty::KEY, col, 0) { obj::door(col, obj::state::OPEN) } else { c }
+                    }
+                    obj::state::OPEN => obj::door(col, obj::state::CLOSED),
+                    _ => obj::door(col, obj::state::OPEN),
+                };
+            }
+            ty::BOX => {
+                // The box is replaced by its contents (nothing for an empty box).
+                self.cells[fi] = self.inner[fi];
+                self.inner[fi] = 0;
+                if self.task.target == Target::At(fx, fy) {
+                    self.task.target = Target::None;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Family rules after the base step (rewards and terminations of the subclasses' `step`).
+    fn rules_after_step(&self, a: u32, pre: PreStep, (fx, fy): (i32, i32), r: &mut StepResult) {
         match self.cfg.family {
             Family::KeyCorridor { .. }
             | Family::UnlockPickup
@@ -387,37 +413,37 @@ impl MiniGridEnv {
             | Family::ObstructedMazeFull { .. }
                 if a == action::PICKUP && self.task.target == Target::Carried =>
             {
-                reward = self.success_reward();
-                terminated = true;
+                r.reward = self.success_reward();
+                r.terminated = true;
             }
             Family::Unlock if a == action::TOGGLE && self.door_open(self.task.door_a) => {
-                reward = self.success_reward();
-                terminated = true;
+                r.reward = self.success_reward();
+                r.terminated = true;
             }
             Family::RedBlueDoors { .. } => {
                 if self.door_open(self.task.door_b) {
-                    reward = if red_before { self.success_reward() } else { 0.0 };
-                    terminated = true;
-                } else if self.door_open(self.task.door_a) && blue_before {
-                    reward = 0.0;
-                    terminated = true;
+                    r.reward = if pre.red_before { self.success_reward() } else { 0.0 };
+                    r.terminated = true;
+                } else if self.door_open(self.task.door_a) && pre.blue_before {
+                    r.reward = 0.0;
+                    r.terminated = true;
                 }
             }
             Family::Fetch { .. } if self.carrying != obj::EMPTY => {
                 let ok = (obj::type_of(self.carrying), obj::color_of(self.carrying)) == self.task.want;
-                reward = if ok { self.success_reward() } else { 0.0 };
-                terminated = true;
+                r.reward = if ok { self.success_reward() } else { 0.0 };
+                r.terminated = true;
             }
             Family::GoToDoor { .. } => {
                 if a == action::TOGGLE {
-                    terminated = true;
+                    r.terminated = true;
                 }
                 if a == action::DONE {
                     let (tx, ty) = self.task.pos_a;
                     if (self.ax == tx && (self.ay - ty).abs() == 1) || (self.ay == ty && (self.ax - tx).abs() == 1) {
-                        reward = self.success_reward();
+                        r.reward = self.success_reward();
                     }
-                    terminated = true;
+                    r.terminated = true;
                 }
             }
             Family::PutNear { .. } => {
@@ -425,35 +451,34 @@ impl MiniGridEnv {
                     && self.carrying != obj::EMPTY
                     && (obj::type_of(self.carrying), obj::color_of(self.carrying)) != self.task.want
                 {
-                    terminated = true;
+                    r.terminated = true;
                 }
-                if a == action::DROP && pre_carrying {
+                if a == action::DROP && pre.carrying_before {
                     // The drop worked iff the hands are now empty (the object is in front).
                     let (tx, ty) = self.task.pos_a;
                     if self.carrying == obj::EMPTY && (fx - tx).abs() <= 1 && (fy - ty).abs() <= 1 {
-                        reward = self.success_reward();
+                        r.reward = self.success_reward();
                     }
-                    terminated = true;
+                    r.terminated = true;
                 }
             }
             Family::Memory { .. } => {
                 if (self.ax, self.ay) == self.task.pos_a {
-                    reward = self.success_reward();
-                    terminated = true;
+                    r.reward = self.success_reward();
+                    r.terminated = true;
                 }
                 if (self.ax, self.ay) == self.task.pos_b {
-                    reward = 0.0;
-                    terminated = true;
+                    r.reward = 0.0;
+                    r.terminated = true;
                 }
             }
             // -1 for walking into anything but the goal, even if the ball has moved away.
-            Family::DynamicObstacles { .. } if a == action::FORWARD && not_clear => {
-                reward = -1.0;
-                terminated = true;
+            Family::DynamicObstacles { .. } if a == action::FORWARD && pre.not_clear => {
+                r.reward = -1.0;
+                r.terminated = true;
             }
             _ => {}
         }
-        Ok(StepResult { reward, terminated, truncated })
     }
 
     #[inline]
