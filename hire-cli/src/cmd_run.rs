@@ -142,66 +142,104 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
     let preset = a.preset.clone().unwrap_or_else(|| family.map(|f| f.preset).unwrap_or("minigrid").to_string());
     let mut ppo = PpoConfig::preset(&preset)?;
     let preset_minibatches = (ppo.batch_size() / ppo.minibatch_size).max(1);
-    let mut explicit_minibatch = false;
-    let mut reward_over: BTreeMap<String, serde_json::Value> = BTreeMap::new();
-
+    let mut over = Overrides::default();
     if let Some(path) = &a.config {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| usage(format!("cannot read --config {}: {e}", path.display())))?;
-        let mut table: toml::Table =
-            toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
-        if let Some(r) = table.remove("rewards") {
-            let toml::Value::Table(r) = r else {
-                return Err(usage(format!("{}: `rewards` must be a table of `[rewards.<name>]`", path.display())));
-            };
-            for (name, v) in r {
-                let entry = registry::reward(&name)?;
-                reward_over.insert(entry.name.to_string(), toml_to_json(&v));
-            }
-        }
-        explicit_minibatch |= table.contains_key("minibatch_size");
-        let n = table.get("num_envs").and_then(toml_count).unwrap_or(ppo.num_envs as u64);
-        let t = table.get("num_steps").and_then(toml_count).unwrap_or(ppo.num_steps as u64);
-        check_rollout_size(&path.display().to_string(), n, t)?;
-        let rest = toml::to_string(&table).map_err(usage)?;
-        ppo = PpoConfig::from_toml_over(&ppo, &rest).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+        apply_config_file(path, &mut ppo, &mut over)?;
     }
     for item in &a.set {
-        let (key, value) = item.split_once('=').ok_or_else(|| usage(format!("--set `{item}`: expected KEY=VALUE")))?;
-        let key = key.trim();
-        match key.split_once('.') {
-            Some((reward, field)) if registry::find_reward(reward).is_some() => {
-                let name = registry::reward(reward)?.name.to_string();
-                let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
-                    .ok()
-                    .and_then(|mut t| t.remove("v"))
-                    .unwrap_or_else(|| toml::Value::String(value.to_string()));
-                let slot = reward_over.entry(name).or_insert_with(|| serde_json::json!({}));
-                if let Some(fields) = slot.as_object_mut() {
-                    fields.insert(field.to_string(), toml_to_json(&parsed));
-                }
-            }
-            Some((prefix, _)) => {
-                return Err(usage(format!(
-                    "--set `{key}`: `{prefix}` is not a reward of this binary (`hire list rewards`) and `{key}` is not a PPO field"
-                )));
-            }
-            _ => {
-                explicit_minibatch |= key == "minibatch_size";
-                if key == "num_envs" || key == "num_steps" {
-                    let count = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
-                        .ok()
-                        .and_then(|t| t.get("v").and_then(toml_count));
-                    if let Some(c) = count {
-                        let (n, t) =
-                            if key == "num_envs" { (c, ppo.num_steps as u64) } else { (ppo.num_envs as u64, c) };
-                        check_rollout_size(&format!("--set `{item}`"), n, t)?;
-                    }
-                }
-                ppo.set(key, value.trim())?;
-            }
+        apply_set(item, &mut ppo, &mut over)?;
+    }
+    let (steps, pretrain) = apply_flags(a, &spec, &mut ppo)?;
+    // Fewer envs than the preset: keep its number of minibatches unless a size was given.
+    if !over.explicit_minibatch && ppo.minibatch_size > ppo.batch_size() {
+        ppo.minibatch_size = (ppo.batch_size() / preset_minibatches).max(1);
+    }
+    ppo.validate()?;
+    let rewards = reward_configs(&spec, &over.rewards)?;
+    Ok(RunConfig {
+        spec: spec.to_string(),
+        env: a.env.clone(),
+        seed: a.seed,
+        steps,
+        pretrain_steps: pretrain,
+        ppo,
+        rewards,
+    })
+}
+
+/// What `--config` and `--set` give besides PPO fields.
+#[derive(Default)]
+struct Overrides {
+    /// Reward fields by the reward's registry name (merged over its defaults later).
+    rewards: BTreeMap<String, serde_json::Value>,
+    /// Whether `minibatch_size` was given (else it follows a smaller rollout).
+    explicit_minibatch: bool,
+}
+
+/// `--config FILE`: PPO fields at top level over `ppo`, `[rewards.<name>]` tables into `over`.
+fn apply_config_file(path: &Path, ppo: &mut PpoConfig, over: &mut Overrides) -> Result<(), Failure> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| usage(format!("cannot read --config {}: {e}", path.display())))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
+    if let Some(r) = table.remove("rewards") {
+        let toml::Value::Table(r) = r else {
+            return Err(usage(format!("{}: `rewards` must be a table of `[rewards.<name>]`", path.display())));
+        };
+        for (name, v) in r {
+            let entry = registry::reward(&name)?;
+            over.rewards.insert(entry.name.to_string(), toml_to_json(&v));
         }
     }
+    over.explicit_minibatch |= table.contains_key("minibatch_size");
+    let n = table.get("num_envs").and_then(toml_count).unwrap_or(ppo.num_envs as u64);
+    let t = table.get("num_steps").and_then(toml_count).unwrap_or(ppo.num_steps as u64);
+    check_rollout_size(&path.display().to_string(), n, t)?;
+    let rest = toml::to_string(&table).map_err(usage)?;
+    *ppo = PpoConfig::from_toml_over(ppo, &rest).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+    Ok(())
+}
+
+/// One `--set KEY=VALUE`: `reward.field` into `over`, anything else a PPO field of `ppo`.
+fn apply_set(item: &str, ppo: &mut PpoConfig, over: &mut Overrides) -> Result<(), Failure> {
+    let (key, value) = item.split_once('=').ok_or_else(|| usage(format!("--set `{item}`: expected KEY=VALUE")))?;
+    let key = key.trim();
+    match key.split_once('.') {
+        Some((reward, field)) if registry::find_reward(reward).is_some() => {
+            let name = registry::reward(reward)?.name.to_string();
+            let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.to_string()));
+            let slot = over.rewards.entry(name).or_insert_with(|| serde_json::json!({}));
+            if let Some(fields) = slot.as_object_mut() {
+                fields.insert(field.to_string(), toml_to_json(&parsed));
+            }
+        }
+        Some((prefix, _)) => {
+            return Err(usage(format!(
+                "--set `{key}`: `{prefix}` is not a reward of this binary (`hire list rewards`) and `{key}` is not a PPO field"
+            )));
+        }
+        _ => {
+            over.explicit_minibatch |= key == "minibatch_size";
+            if key == "num_envs" || key == "num_steps" {
+                let count = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
+                    .ok()
+                    .and_then(|t| t.get("v").and_then(toml_count));
+                if let Some(c) = count {
+                    let (n, t) = if key == "num_envs" { (c, ppo.num_steps as u64) } else { (ppo.num_envs as u64, c) };
+                    check_rollout_size(&format!("--set `{item}`"), n, t)?;
+                }
+            }
+            ppo.set(key, value.trim())?;
+        }
+    }
+    Ok(())
+}
+
+/// The flags that override PPO fields and the step budget; returns (steps, pretrain steps).
+fn apply_flags(a: &RunArgs, spec: &Spec, ppo: &mut PpoConfig) -> Result<(u64, u64), Failure> {
     if let Some(n) = a.num_envs {
         check_rollout_size("--num-envs", n as u64, ppo.num_steps as u64)?;
         ppo.num_envs = n;
@@ -218,22 +256,24 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
     ppo.seed = a.seed;
     // The ALE-5 preset carries the paper's unsupervised protocol (5M intrinsic-only steps first);
     // an extrinsic-only spec has nothing to pre-train on.
-    let pretrain = a.pretrain_steps.unwrap_or(if spec == Spec::Extrinsic { 0 } else { ppo.pretrain_steps });
+    let pretrain = a.pretrain_steps.unwrap_or(if *spec == Spec::Extrinsic { 0 } else { ppo.pretrain_steps });
     let steps = a.finetune_steps.or(a.steps).unwrap_or(ppo.total_steps);
     ppo.total_steps = steps;
     ppo.pretrain_steps = pretrain;
     if steps == 0 {
         return Err(usage("--steps must be at least 1"));
     }
-    // Fewer envs than the preset: keep its number of minibatches unless a size was given.
-    if !explicit_minibatch && ppo.minibatch_size > ppo.batch_size() {
-        ppo.minibatch_size = (ppo.batch_size() / preset_minibatches).max(1);
-    }
-    ppo.validate()?;
+    Ok((steps, pretrain))
+}
 
-    // Each reward's full config: defaults with overrides, checked now.
-    // A config for a registered reward the spec does not use is allowed (a sweep passes one set of
-    // module settings to every spec); an unregistered name is a typo and an error.
+/// Each reward's full config: defaults with overrides, checked now.
+///
+/// A config for a registered reward the spec does not use is allowed (a sweep passes one set of
+/// module settings to every spec); an unregistered name is a typo and an error.
+fn reward_configs(
+    spec: &Spec,
+    reward_over: &BTreeMap<String, serde_json::Value>,
+) -> Result<BTreeMap<String, toml::Value>, Failure> {
     for (name, _) in reward_over.iter() {
         if !spec.rewards().iter().any(|r| r == name) {
             registry::reward(name)?;
@@ -250,15 +290,7 @@ pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
             rewards.insert(name.to_string(), t);
         }
     }
-    Ok(RunConfig {
-        spec: spec.to_string(),
-        env: a.env.clone(),
-        seed: a.seed,
-        steps,
-        pretrain_steps: pretrain,
-        ppo,
-        rewards,
-    })
+    Ok(rewards)
 }
 
 /// The env and the reward hook of a resolved run.
@@ -360,51 +392,9 @@ impl ComponentMeans {
 
 pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
     let (rc, dir, resuming) = match &a.resume {
-        Some(dir) => {
-            let path = dir.join("config.toml");
-            let text = std::fs::read_to_string(&path).map_err(|e| {
-                usage(format!("--resume {}: cannot read config.toml ({e}); is it a run directory?", dir.display()))
-            })?;
-            let rc: RunConfig =
-                toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
-            let given = Spec::parse(&a.spec)?.to_string();
-            if given != rc.spec || env_dir_name(&a.env) != env_dir_name(&rc.env) {
-                return Err(usage(format!(
-                    "--resume {}: that run is `{}` on {}, not `{given}` on {}",
-                    dir.display(),
-                    rc.spec,
-                    rc.env,
-                    a.env
-                )));
-            }
-            if let Some(steps) = a.steps.or(a.finetune_steps)
-                && steps != rc.steps
-            {
-                return Err(usage(format!(
-                    "--resume {}: the run was started with {} steps; a resumed run keeps its budget (got {steps})",
-                    dir.display(),
-                    rc.steps
-                )));
-            }
-            if !dir.join("checkpoints/last/state.json").exists() {
-                return Err(usage(format!(
-                    "--resume {}: no checkpoint in checkpoints/last; start it again with --force",
-                    dir.display()
-                )));
-            }
-            (rc, dir.clone(), true)
-        }
+        Some(dir) => (resumed_config(&a, dir)?, dir.clone(), true),
         None => {
-            let rc = resolve(&a)?;
-            let spec = Spec::parse(&rc.spec)?;
-            let dir = hire_core::spec_run_dir(&a.out, &rc.env, &spec, rc.seed);
-            if dir.exists() && !a.force {
-                return Err(usage(format!(
-                    "{} already exists; pass --resume {} to continue it or --force to start over",
-                    dir.display(),
-                    dir.display()
-                )));
-            }
+            let (rc, dir) = fresh_config(&a)?;
             (rc, dir, false)
         }
     };
@@ -432,19 +422,102 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
         MetricsWriter::create(&dir, &components)?
     };
 
-    // Phases: one, or intrinsic-only pre-training then extrinsic-only fine-tuning.
-    let mut phases: Vec<(Phase, RewardMode, u64, u64)> = Vec::new();
-    if rc.pretrain_steps > 0 {
-        phases.push((Phase::Pretrain, RewardMode::Intrinsic, rc.pretrain_steps, rc.pretrain_steps));
-        phases.push((Phase::Finetune, RewardMode::Extrinsic, rc.pretrain_steps + rc.steps, rc.steps));
-    } else {
-        phases.push((Phase::Train, rc.ppo.mode, rc.steps, rc.steps));
-    }
-    let total = phases.last().map(|p| p.2).unwrap_or(0);
-    let mut progress = Progress::new(total, trainer.global_step(), a.quiet);
-    let mut means = ComponentMeans::default();
     let start = Instant::now();
     let start_step = trainer.global_step();
+    let outcome = train_phases(&rc, &mut trainer, &mut writer, a.quiet, &interrupted);
+    finish(&rc, &dir, &trainer, outcome, start, start_step, &interrupted)
+}
+
+/// `--resume DIR`: the run's own `config.toml`, checked against the command line and for a
+/// checkpoint to continue from.
+fn resumed_config(a: &RunArgs, dir: &Path) -> Result<RunConfig, Failure> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        usage(format!("--resume {}: cannot read config.toml ({e}); is it a run directory?", dir.display()))
+    })?;
+    let rc: RunConfig = toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
+    let given = Spec::parse(&a.spec)?.to_string();
+    if given != rc.spec || env_dir_name(&a.env) != env_dir_name(&rc.env) {
+        return Err(usage(format!(
+            "--resume {}: that run is `{}` on {}, not `{given}` on {}",
+            dir.display(),
+            rc.spec,
+            rc.env,
+            a.env
+        )));
+    }
+    if let Some(steps) = a.steps.or(a.finetune_steps)
+        && steps != rc.steps
+    {
+        return Err(usage(format!(
+            "--resume {}: the run was started with {} steps; a resumed run keeps its budget (got {steps})",
+            dir.display(),
+            rc.steps
+        )));
+    }
+    if !dir.join("checkpoints/last/state.json").exists() {
+        return Err(usage(format!(
+            "--resume {}: no checkpoint in checkpoints/last; start it again with --force",
+            dir.display()
+        )));
+    }
+    Ok(rc)
+}
+
+/// A new run: the resolved config and its directory, which must not exist unless `--force`.
+fn fresh_config(a: &RunArgs) -> Result<(RunConfig, PathBuf), Failure> {
+    let rc = resolve(a)?;
+    let spec = Spec::parse(&rc.spec)?;
+    let dir = hire_core::spec_run_dir(&a.out, &rc.env, &spec, rc.seed);
+    if dir.exists() && !a.force {
+        return Err(usage(format!(
+            "{} already exists; pass --resume {} to continue it or --force to start over",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    Ok((rc, dir))
+}
+
+/// One training phase: (phase, reward mode, global step to train until, the phase's steps).
+type PhasePlan = (Phase, RewardMode, u64, u64);
+
+/// Phases: one, or intrinsic-only pre-training then extrinsic-only fine-tuning.
+fn phases(rc: &RunConfig) -> Vec<PhasePlan> {
+    if rc.pretrain_steps > 0 {
+        vec![
+            (Phase::Pretrain, RewardMode::Intrinsic, rc.pretrain_steps, rc.pretrain_steps),
+            (Phase::Finetune, RewardMode::Extrinsic, rc.pretrain_steps + rc.steps, rc.steps),
+        ]
+    } else {
+        vec![(Phase::Train, rc.ppo.mode, rc.steps, rc.steps)]
+    }
+}
+
+/// What the training loop leaves for the summary.
+struct Outcome {
+    /// The trainer's result (the first error ends the run).
+    result: Result<(), Error>,
+    /// A metrics write that failed (it ends the run too).
+    write_err: Option<Error>,
+    means: ComponentMeans,
+    /// Episodes finished, as of the last record.
+    last_episodes: u64,
+}
+
+/// Train through the phases not yet done, writing each update's record and showing progress,
+/// until done, an error, a failed write or Ctrl-C.
+fn train_phases(
+    rc: &RunConfig,
+    trainer: &mut Trainer,
+    writer: &mut MetricsWriter,
+    quiet: bool,
+    interrupted: &AtomicBool,
+) -> Outcome {
+    let phases = phases(rc);
+    let total = phases.last().map(|p| p.2).unwrap_or(0);
+    let mut progress = Progress::new(total, trainer.global_step(), quiet);
+    let mut means = ComponentMeans::default();
     let mut write_err: Option<Error> = None;
     let mut last_episodes = 0u64;
     let mut result: Result<(), Error> = Ok(());
@@ -471,13 +544,27 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
         }
     }
     progress.finish();
-    let (status, error) = match (&result, &write_err) {
+    Outcome { result, write_err, means, last_episodes }
+}
+
+/// After training: a post-mortem checkpoint on failure, `summary.json`, the final line, and the
+/// run's error as the exit (1).
+fn finish(
+    rc: &RunConfig,
+    dir: &Path,
+    trainer: &Trainer,
+    outcome: Outcome,
+    start: Instant,
+    start_step: u64,
+    interrupted: &AtomicBool,
+) -> Result<(), Failure> {
+    let (status, error) = match (&outcome.result, &outcome.write_err) {
         (Err(e), _) => ("failed", Some(e.to_string())),
         (_, Some(e)) => ("failed", Some(e.to_string())),
         _ if interrupted.load(Ordering::SeqCst) => ("interrupted", None),
         _ => ("complete", None),
     };
-    if result.is_err() {
+    if outcome.result.is_err() {
         // Keep what was learnt: the last good checkpoint stays in `last`; this one is for post-mortems.
         let _ = trainer.save_checkpoint(&dir.join("checkpoints").join("failed"));
     }
@@ -491,10 +578,10 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
         steps: done,
         wall_s: wall,
         sps: (done - start_step) as f64 / wall.max(1e-9),
-        episodes: last_episodes,
+        episodes: outcome.last_episodes,
         return_mean: ret.unwrap_or(f64::NAN),
         success_rate: succ.unwrap_or(f64::NAN),
-        components: means.means(),
+        components: outcome.means.means(),
         status: Some(status.to_string()),
         error: error.clone(),
         num_envs: Some(rc.ppo.num_envs as u64),

@@ -1,7 +1,7 @@
 //! `hire spec <SPEC> [--candidates]`.
 
 use clap::Args;
-use hire_core::spec::{Member, Spec, candidates, paper_rewards};
+use hire_core::spec::{Member, Spec, candidates, paper_rewards, parse_family};
 use hire_core::{Error, registry};
 
 use crate::Failure;
@@ -34,13 +34,10 @@ fn describe(spec: &Spec, depth: usize, weight: Option<f32>) {
     }
 }
 
-/// `HIRE-<T><n>` as (strategy code, n), if the text is a family name.
-fn family(text: &str) -> Option<(String, usize)> {
-    let t = text.trim();
-    let rest = t.get(..5).filter(|p| p.eq_ignore_ascii_case("hire-")).map(|_| &t[5..])?;
-    let code = rest.get(..1)?;
-    let n: usize = rest[1..].parse().ok()?;
-    Some((registry::find_fusion(code)?.code.to_string(), n))
+/// `HIRE-<T><n>` as (registered strategy code, n), if the text is a family name.
+fn family(text: &str) -> Option<(&'static str, usize)> {
+    let f = parse_family(text)?;
+    Some((f.fusion()?.code, f.n))
 }
 
 pub fn run(a: SpecArgs) -> Result<(), Failure> {
@@ -53,7 +50,7 @@ pub fn run(a: SpecArgs) -> Result<(), Failure> {
             )));
         };
         let rw = paper_rewards();
-        let list = candidates(&code, n, &rw);
+        let list = candidates(code, n, &rw);
         say!("HIRE-{code}{n}: {} candidates over {}", list.len(), rw.join(", "));
         for c in list {
             say!("  {c}");

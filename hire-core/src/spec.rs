@@ -11,6 +11,7 @@
 
 use std::fmt;
 
+use crate::fusion::FusionEntry;
 use crate::registry::{self, closest, quote};
 use crate::{Error, Result};
 
@@ -100,6 +101,39 @@ impl fmt::Display for Spec {
             }
         }
     }
+}
+
+/// A paper family name `HIRE-<T><n>`: strategy `T` over the first `n` paper rewards.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Family {
+    /// The strategy letter as written (`c` in `hire-c3`); not yet checked against the registry.
+    pub strategy: char,
+    /// The number of paper rewards.
+    pub n: usize,
+}
+
+impl Family {
+    /// The registered fusion the strategy letter names, if any.
+    pub fn fusion(&self) -> Option<&'static FusionEntry> {
+        registry::find_fusion(self.strategy.encode_utf8(&mut [0; 4]))
+    }
+}
+
+/// `HIRE-<T><n>` as its [`Family`], if `s` is a family name: `HIRE-` in any case, one ASCII
+/// letter, one or more ASCII digits that fit a `usize`, surrounding whitespace ignored. Syntax
+/// only: the letter is not looked up (see [`Family::fusion`]) and `n` is not checked against the
+/// registered rewards. The one family-name parser: [`Spec::parse`], `hire spec --candidates`,
+/// `hire sweep --specs` and the report's categories all read families through it.
+pub fn parse_family(s: &str) -> Option<Family> {
+    let t = s.trim();
+    let rest = t.get(..5).filter(|p| p.eq_ignore_ascii_case("hire-")).and(t.get(5..))?;
+    let mut chars = rest.chars();
+    let strategy = chars.next().filter(char::is_ascii_alphabetic)?;
+    let digits = chars.as_str();
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some(Family { strategy, n: digits.parse().ok()? })
 }
 
 /// The rewards of the paper's order (N, R, I, E) that are registered, as canonical names.
@@ -202,7 +236,10 @@ impl<'a> Parser<'a> {
             && prefix.eq_ignore_ascii_case("hire-")
         {
             let start = self.src.find(trimmed).unwrap_or(0);
-            return self.parse_family(&trimmed[5..], start + 5);
+            return match parse_family(trimmed) {
+                Some(family) => self.resolve_family(family, start + 5),
+                None => Err(self.family_error(&trimmed[5..], start + 5)),
+            };
         }
         let spec = self.parse_expr()?;
         self.skip_ws();
@@ -218,21 +255,15 @@ impl<'a> Parser<'a> {
         Ok(spec)
     }
 
-    fn parse_family(&self, rest: &str, at: usize) -> Result<Spec> {
-        let mut chars = rest.chars();
-        let letter: String = chars.next().map(|c| c.to_string()).unwrap_or_default();
-        let digits = chars.as_str();
-        let fusion = registry::find_fusion(&letter).ok_or_else(|| self.unknown_strategy(&letter, at))?;
-        let n: usize = digits.parse().map_err(|_| {
-            self.err(
-                at + letter.len(),
-                format!("`HIRE-{letter}` needs a number of rewards, e.g. `HIRE-{}3`", fusion.code),
-            )
-        })?;
+    /// A well-formed family name into its spec: the strategy must be registered and `n` at most
+    /// the number of paper rewards. `at` is the byte offset of the strategy letter.
+    fn resolve_family(&self, family: Family, at: usize) -> Result<Spec> {
+        let Family { strategy, n } = family;
+        let fusion = family.fusion().ok_or_else(|| self.unknown_strategy(&strategy.to_string(), at))?;
         let paper = paper_rewards();
         if n > paper.len() {
             return Err(self.err(
-                at + letter.len(),
+                at + strategy.len_utf8(),
                 format!(
                     "HIRE-{}{n} asks for {n} rewards but only {} paper rewards are registered",
                     fusion.code,
@@ -248,6 +279,19 @@ impl<'a> Parser<'a> {
                 members: paper[..n].iter().map(|r| Member { weight: 1.0, spec: Spec::Reward(r.to_string()) }).collect(),
             },
         })
+    }
+
+    /// Why `HIRE-<rest>` (which [`parse_family`] refused) is not a family name; `at` is the byte
+    /// offset of `rest`.
+    fn family_error(&self, rest: &str, at: usize) -> Error {
+        let letter: String = rest.chars().next().map(|c| c.to_string()).unwrap_or_default();
+        match registry::find_fusion(&letter) {
+            None => self.unknown_strategy(&letter, at),
+            Some(fusion) => self.err(
+                at + letter.len(),
+                format!("`HIRE-{letter}` needs a number of rewards, e.g. `HIRE-{}3`", fusion.code),
+            ),
+        }
     }
 
     fn unknown_strategy(&self, name: &str, at: usize) -> Error {
@@ -447,6 +491,43 @@ mod tests {
         assert_eq!(Spec::parse("HIRE-C1").unwrap(), Spec::Reward("ngu".into()));
         assert!(Spec::parse("HIRE-C5").unwrap_err().to_string().contains("only 4"));
         assert!(Spec::parse("HIRE-X2").unwrap_err().to_string().contains("unknown fusion strategy"));
+        assert!(Spec::parse("HIRE-é3").unwrap_err().to_string().contains("unknown fusion strategy"));
+        assert!(Spec::parse("HIRE-C").unwrap_err().to_string().contains("needs a number"));
+        assert!(Spec::parse("HIRE-Cx").unwrap_err().to_string().contains("needs a number"));
+    }
+
+    #[test]
+    fn parse_family_is_syntax_only() {
+        let f = |strategy, n| Some(Family { strategy, n });
+        assert_eq!(parse_family("HIRE-C3"), f('C', 3));
+        assert_eq!(parse_family("  hire-s2 "), f('s', 2));
+        assert_eq!(parse_family("HiRe-M10"), f('M', 10));
+        assert_eq!(parse_family("HIRE-P0"), f('P', 0));
+        // Unregistered letters and too many rewards are well-formed names; callers check them.
+        assert_eq!(parse_family("HIRE-X2"), f('X', 2));
+        assert_eq!(parse_family("HIRE-C9"), f('C', 9));
+        for bad in [
+            "",
+            "HIRE-",
+            "HIRE-C",
+            "HIRE-3",
+            "HIRE-CC3",
+            "HIRE-C3x",
+            "HIRE-C+3",
+            "HIRE-C 3",
+            "HIRE--C3",
+            "HIRE-é3",
+            "HIRE-C٣",
+            "HIRÉ-C3",
+            "HIRE C3",
+            "C(N,R)",
+            "HIRE-C99999999999999999999999",
+            "xHIRE-C3",
+        ] {
+            assert_eq!(parse_family(bad), None, "{bad:?}");
+        }
+        assert_eq!(f('c', 2).unwrap().fusion().map(|e| e.code), Some("C"));
+        assert!(f('X', 2).unwrap().fusion().is_none());
     }
 
     #[test]

@@ -41,12 +41,14 @@ pub mod loss;
 pub mod metrics;
 pub mod policy;
 pub mod rng;
+pub mod tensorboard;
 pub mod trainer;
 
 pub use config::{Mixing, Phase, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use policy::{Policy, load_policy};
+pub use tensorboard::EventWriter;
 pub use trainer::Trainer;
 
 /// Set candle's compute threads. candle's matmul (and hire-nn's tape) reads `RAYON_NUM_THREADS`

@@ -143,7 +143,8 @@ impl EpisodeWindow {
     }
 }
 
-/// Appends each record to `metrics.jsonl` and `metrics.csv` in a directory, flushing each line.
+/// Appends each record to `metrics.jsonl`, `metrics.csv` and a TensorBoard event file
+/// ([`crate::tensorboard`]) in a directory, flushing each line.
 ///
 /// The CSV header is fixed at creation from the reward component names: one `<name>_mean` and
 /// `<name>_std` column each (empty where a record lacks the component, e.g. extrinsic updates).
@@ -152,6 +153,7 @@ pub struct MetricsWriter {
     jsonl: File,
     csv: File,
     components: Vec<String>,
+    events: crate::tensorboard::EventWriter,
 }
 
 const FIXED: [&str; 21] = [
@@ -193,7 +195,8 @@ impl MetricsWriter {
         let jsonl = File::create(&jp).map_err(|e| Error::io(&jp, e))?;
         let mut csv = File::create(&cp).map_err(|e| Error::io(&cp, e))?;
         writeln!(csv, "{}", Self::header(components)).map_err(|e| Error::io(&cp, e))?;
-        Ok(Self { jsonl, csv, components: components.to_vec() })
+        let events = crate::tensorboard::EventWriter::create(dir)?;
+        Ok(Self { jsonl, csv, components: components.to_vec(), events })
     }
 
     /// Reopen after a resume: keep only records with `update <= last_update` (the checkpoint's),
@@ -218,6 +221,10 @@ impl MetricsWriter {
         let json_lines: Vec<String> = read(&jp)?.into_iter().filter(|l| keep(l, false)).collect();
         let csv_lines: Vec<String> = read(&cp)?.into_iter().skip(1).filter(|l| keep(l, true)).collect();
         let mut w = Self::create(dir, components)?;
+        let last = json_lines
+            .last()
+            .and_then(|l| serde_json::from_str::<serde_json::Value>(l).ok()?.get("global_step")?.as_u64());
+        w.events.write_restart(last.map_or(0, |s| s + 1))?;
         for l in json_lines {
             writeln!(w.jsonl, "{l}").map_err(|e| Error::io(&jp, e))?;
         }
@@ -285,6 +292,7 @@ impl MetricsWriter {
             [t.env_s, t.inference_s, t.reward_compute_s, t.reward_update_s, t.ppo_s, t.total_s].map(|x| x.to_string()),
         );
         writeln!(self.csv, "{}", cols.join(",")).map_err(|e| Error::io("metrics.csv", e))?;
+        self.events.write_record(r)?;
         self.flush()
     }
 }

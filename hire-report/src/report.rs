@@ -31,6 +31,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+use hire_core::spec::parse_family;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::curves;
@@ -244,13 +245,11 @@ pub fn classify(spec: &str) -> (Category, usize) {
     if t.eq_ignore_ascii_case("extrinsic") || t.eq_ignore_ascii_case("none") {
         return (Category::Extrinsic, 0);
     }
-    if let Some(rest) = t.get(..5).filter(|p| p.eq_ignore_ascii_case("hire-")).map(|_| &t[5..])
-        && let (Some(letter), Ok(n)) = (rest.get(..1), rest.get(1..).unwrap_or("").parse::<usize>())
-    {
-        return match n {
+    if let Some(family) = parse_family(t) {
+        return match family.n {
             0 => (Category::Extrinsic, 0),
             1 => (Category::Baseline, 1),
-            _ => (Category::Strategy(strategy_code(letter)), n),
+            n => (Category::Strategy(strategy_code(&family.strategy.to_string())), n),
         };
     }
     let Some(open) = t.find('(') else { return (Category::Baseline, 1) };

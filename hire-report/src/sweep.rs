@@ -15,7 +15,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use hire_core::registry;
-use hire_core::spec::{Spec, candidates, paper_rewards};
+use hire_core::spec::{Spec, candidates, paper_rewards, parse_family};
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::write_atomic;
@@ -108,12 +108,14 @@ pub fn expand_specs(specs: &str, rewards: &[&str], strategies: &[&str]) -> Resul
             continue;
         }
         let tokens: Vec<&str> = part.split(',').map(str::trim).collect();
-        if tokens.iter().all(|t| family(t).is_some()) {
+        if tokens.iter().all(|t| parse_family(t).is_some()) {
             for t in tokens {
-                let Some((letter, n)) = family(t) else { continue };
-                let Some(f) = registry::find_fusion(letter) else {
+                let Some(family) = parse_family(t) else { continue };
+                let n = family.n;
+                let Some(f) = family.fusion() else {
                     return Err(Error::Unknown(format!(
-                        "unknown strategy `{letter}` in `{t}`; registered: {}",
+                        "unknown strategy `{}` in `{t}`; registered: {}",
+                        family.strategy,
                         fusion_codes()
                     )));
                 };
@@ -139,17 +141,6 @@ pub fn expand_specs(specs: &str, rewards: &[&str], strategies: &[&str]) -> Resul
 
 fn fusion_codes() -> String {
     registry::fusions().iter().map(|f| f.code).collect::<Vec<_>>().join(", ")
-}
-
-/// `HIRE-<letter><digits>` -> (letter, n).
-fn family(t: &str) -> Option<(&str, usize)> {
-    let rest = t.get(..5).filter(|p| p.eq_ignore_ascii_case("hire-")).map(|_| &t[5..])?;
-    let letter = rest.get(..1).filter(|l| l.chars().all(|c| c.is_ascii_alphabetic()))?;
-    let digits = &rest[1..];
-    if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
-        return None;
-    }
-    Some((letter, digits.parse().ok()?))
 }
 
 /// Cross specs with envs and seeds.

@@ -7,7 +7,7 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use hire_core::norm::{ObsNorm, RunningMeanStd};
 use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result, Rollout};
-use hire_nn::{EncoderKind, Init};
+use hire_nn::{EncoderKind, HireResultExt, Init};
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -251,14 +251,9 @@ pub fn rng(seed: u64) -> StdRng {
     StdRng::seed_from_u64(seed)
 }
 
-/// Backend error conversion (one line).
-pub fn be(e: candle_core::Error) -> Error {
-    hire_nn::candle_error(e)
-}
-
 /// Contiguous f32 copy of a tensor (any rank).
 pub fn to_vec(t: &Tensor) -> Result<Vec<f32>> {
-    t.flatten_all().and_then(|t| t.to_vec1::<f32>()).map_err(be)
+    t.flatten_all().and_then(|t| t.to_vec1::<f32>()).hire()
 }
 
 /// Borrow a contiguous CPU f32 tensor's data without copying.
@@ -266,7 +261,7 @@ pub fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
     let (storage, layout) = t.storage_and_layout();
     match &*storage {
         candle_core::Storage::Cpu(cpu) => {
-            let data = cpu.as_slice::<f32>().map_err(be)?;
+            let data = cpu.as_slice::<f32>().hire()?;
             let (a, b) = layout.contiguous_offsets().ok_or_else(|| Error::backend("expected a contiguous tensor"))?;
             Ok(f(&data[a..b]))
         }

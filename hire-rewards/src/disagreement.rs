@@ -30,7 +30,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder, EncoderKind};
+use hire_nn::{Builder, Encoder, EncoderKind, HireResultExt};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -196,9 +196,9 @@ impl Disagreement {
         let phi = encode_all(&self.embed, &x, &self.space, &self.dev)?;
         let n = r.len();
         let a = one_hot(&r.actions, self.actions, &self.dev)?;
-        let inputs = Tensor::cat(&[&phi.narrow(0, 0, n).map_err(be)?, &a], 1).map_err(be)?;
-        let ix = Tensor::from_slice(&next_idx, n, &self.dev).map_err(be)?;
-        let targets = phi.index_select(&ix, 0).map_err(be)?;
+        let inputs = Tensor::cat(&[&phi.narrow(0, 0, n).hire()?, &a], 1).hire()?;
+        let ix = Tensor::from_slice(&next_idx, n, &self.dev).hire()?;
+        let targets = phi.index_select(&ix, 0).hire()?;
         Ok(Cache { key: Self::key(r), inputs, targets })
     }
 
@@ -207,7 +207,7 @@ impl Disagreement {
         check_rollout("disagreement", r, self.envs, &self.space)?;
         self.obs_norm.update(r.obs.as_ref());
         let c = self.pairs(r)?;
-        let preds = self.models.iter().map(|m| to_vec(&m.infer(&c.inputs).map_err(be)?)).collect::<Result<_>>()?;
+        let preds = self.models.iter().map(|m| to_vec(&m.infer(&c.inputs).hire()?)).collect::<Result<_>>()?;
         let dim = c.targets.dims()[1];
         self.cache = Some(c);
         Ok((preds, dim))
@@ -259,21 +259,21 @@ impl IntrinsicReward for Disagreement {
                     let draw: Vec<usize> = (0..b).map(|_| g.random_range(0..b)).collect();
                     let rows: Vec<u32> = draw.iter().map(|&j| idx[j]).collect();
                     let m_mask: Vec<f32> = draw.iter().map(|&j| mask[j]).collect();
-                    let ix = Tensor::from_slice(&rows, b, &self.dev).map_err(be)?;
-                    let inp = c.inputs.index_select(&ix, 0).map_err(be)?;
-                    let tgt = c.targets.index_select(&ix, 0).map_err(be)?;
-                    let (pred, tape) = m.forward_tape(&inp).map_err(be)?;
+                    let ix = Tensor::from_slice(&rows, b, &self.dev).hire()?;
+                    let inp = c.inputs.index_select(&ix, 0).hire()?;
+                    let tgt = c.targets.index_select(&ix, 0).hire()?;
+                    let (pred, tape) = m.forward_tape(&inp).hire()?;
                     let loss = masked_mean(&mse(&pred, &tgt)?, &m_mask, &self.dev)?;
-                    loss_sum += loss.to_scalar::<f32>().map_err(be)?;
+                    loss_sum += loss.to_scalar::<f32>().hire()?;
                     total = Some(match total {
                         None => loss,
-                        Some(t) => (&t + &loss).map_err(be)?,
+                        Some(t) => (&t + &loss).hire()?,
                     });
                     tapes.extend(tape);
                 }
                 if let Some(total) = total {
                     // The models share no weights: one backward through the sum trains each on its own loss.
-                    let grads = hire_nn::tape::backward(&total, tapes).map_err(be)?;
+                    let grads = hire_nn::tape::backward(&total, tapes).hire()?;
                     self.nets.adam.step(&grads)?;
                 }
                 nb += self.models.len();

@@ -15,6 +15,7 @@ use std::path::Path;
 use candle_core::Device;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
+use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -174,7 +175,7 @@ impl IntrinsicReward for E3b {
         let mut t = load_tensors(&dir.join("ellipsoids.safetensors"), &self.dev)?;
         let p = take_tensor(&mut t, "inverse_covariance", &[self.ell.envs, self.ell.dim, self.ell.dim])?;
         self.net.nets.load(dir, "nets")?;
-        self.ell.p = p.copy().map_err(be)?;
+        self.ell.p = p.copy().hire()?;
         self.obs_norm = st.obs_norm;
         self.scaler = st.scaler;
         self.updates = st.updates;

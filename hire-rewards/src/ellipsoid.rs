@@ -15,8 +15,9 @@
 
 use candle_core::{CpuStorage, Device, InplaceOp2, Layout, Tensor};
 use hire_core::Result;
+use hire_nn::HireResultExt;
 
-use crate::common::{be, to_env_major, to_vec};
+use crate::common::{to_env_major, to_vec};
 
 /// Per-env inverse covariances `P_i` (`N x L x L`), persistent across rollouts.
 #[derive(Debug)]
@@ -35,8 +36,8 @@ impl Ellipsoids {
     }
 
     fn identity(envs: usize, dim: usize, lambda: f32, dev: &Device) -> Result<Tensor> {
-        let eye = Tensor::eye(dim, candle_core::DType::F32, dev).map_err(be)?;
-        (eye / lambda as f64).and_then(|e| e.unsqueeze(0)).and_then(|e| e.repeat((envs, 1, 1))).map_err(be)
+        let eye = Tensor::eye(dim, candle_core::DType::F32, dev).hire()?;
+        (eye / lambda as f64).and_then(|e| e.unsqueeze(0)).and_then(|e| e.repeat((envs, 1, 1))).hire()
     }
 
     /// Bonuses of one rollout, step-major `T x N`, updating the ellipsoids.
@@ -49,13 +50,13 @@ impl Ellipsoids {
             return Ok(Vec::new());
         }
         let dev = self.p.device().clone();
-        let he = Tensor::from_vec(to_env_major(h, steps, n, l), (n, steps, l), &dev).map_err(be)?;
-        let ht = he.t().map_err(be)?;
+        let he = Tensor::from_vec(to_env_major(h, steps, n, l), (n, steps, l), &dev).hire()?;
+        let ht = he.t().hire()?;
         // A = H P (P symmetric), G = H P H^T against the carried ellipsoid, Gf = H H^T / lambda
         // against a fresh one.
-        let a = he.matmul(&self.p).map_err(be)?;
-        let g = to_vec(&a.matmul(&ht).map_err(be)?)?;
-        let gf = to_vec(&he.matmul(&ht).map_err(be)?)?;
+        let a = he.matmul(&self.p).hire()?;
+        let g = to_vec(&a.matmul(&ht).hire()?)?;
+        let gf = to_vec(&he.matmul(&ht).hire()?)?;
         let inv_l = 1.0 / self.lambda as f64;
 
         let mut bonus = vec![0.0f32; steps * n];
@@ -109,24 +110,24 @@ impl Ellipsoids {
             }
         }
         // X = rows of A (carried) or H / lambda (fresh) of each env's last segment.
-        let mc = Tensor::from_vec(mask_carried, (n, steps, 1), &dev).map_err(be)?;
-        let mf = Tensor::from_vec(mask_fresh, (n, steps, 1), &dev).map_err(be)?;
-        let x = (a.broadcast_mul(&mc).map_err(be)? + he.broadcast_mul(&mf).map_err(be)?).map_err(be)?;
-        let w = Tensor::from_vec(w_pad, (n, steps, steps), &dev).map_err(be)?;
-        let delta = x.t().and_then(|xt| xt.matmul(&w.matmul(&x)?)).map_err(be)?;
+        let mc = Tensor::from_vec(mask_carried, (n, steps, 1), &dev).hire()?;
+        let mf = Tensor::from_vec(mask_fresh, (n, steps, 1), &dev).hire()?;
+        let x = (a.broadcast_mul(&mc).hire()? + he.broadcast_mul(&mf).hire()?).hire()?;
+        let w = Tensor::from_vec(w_pad, (n, steps, steps), &dev).hire()?;
+        let delta = x.t().and_then(|xt| xt.matmul(&w.matmul(&x)?)).hire()?;
         // Envs whose last segment began a new episode restart from I / lambda (in place).
         if !reset_envs.is_empty() {
             let fresh = Self::identity(1, l, self.lambda, &dev)?;
             for &i in &reset_envs {
-                self.p.slice_set(&fresh, 0, i).map_err(be)?;
+                self.p.slice_set(&fresh, 0, i).hire()?;
             }
         }
         // `P -= Delta` in place on CPU (P is an env-sized 32 MB tensor; a fresh one costs ~30 ms).
-        let delta = delta.contiguous().map_err(be)?;
+        let delta = delta.contiguous().hire()?;
         if self.p.device().is_cpu() && self.p.is_contiguous() && self.p.dims() == delta.dims() {
-            self.p.inplace_op2(&delta, &SubAssign).map_err(be)?;
+            self.p.inplace_op2(&delta, &SubAssign).hire()?;
         } else {
-            self.p = (&self.p - delta).map_err(be)?;
+            self.p = (&self.p - delta).hire()?;
         }
         Ok(bonus)
     }

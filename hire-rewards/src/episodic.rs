@@ -18,9 +18,10 @@
 
 use candle_core::{Device, Tensor};
 use hire_core::Result;
+use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::{be, to_vec};
+use crate::common::to_vec;
 use crate::knn::{k_smallest, row_sq_norms, sq_dist};
 
 /// Kernel constants (library defaults: k 10, xi 0.008, eps 1e-4, c 1e-3, sm 8).
@@ -90,9 +91,9 @@ impl EpisodicMemory {
             }
             let total = m0 + steps;
             let approx = if l > 0 && total > 0 && steps > 0 {
-                let c = Tensor::from_slice(&cand, (total, l), &Device::Cpu).map_err(be)?;
-                let q = c.narrow(0, m0, steps).map_err(be)?;
-                to_vec(&q.matmul(&c.t().map_err(be)?).map_err(be)?)?
+                let c = Tensor::from_slice(&cand, (total, l), &Device::Cpu).hire()?;
+                let q = c.narrow(0, m0, steps).hire()?;
+                to_vec(&q.matmul(&c.t().hire()?).hire()?)?
             } else {
                 vec![0.0; steps * total]
             };

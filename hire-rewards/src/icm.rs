@@ -15,7 +15,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder};
+use hire_nn::{Builder, Encoder, HireResultExt};
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -145,11 +145,11 @@ impl Icm {
         let mut out = Vec::with_capacity(n);
         for start in (0..n).step_by(SCORE_CHUNK) {
             let len = SCORE_CHUNK.min(n - start);
-            let et = e.narrow(0, start, len).map_err(be)?;
-            let ix = Tensor::from_slice(&next_idx[start..start + len], len, &self.dev).map_err(be)?;
-            let en = e.index_select(&ix, 0).map_err(be)?;
+            let et = e.narrow(0, start, len).hire()?;
+            let ix = Tensor::from_slice(&next_idx[start..start + len], len, &self.dev).hire()?;
+            let en = e.index_select(&ix, 0).hire()?;
             let a = one_hot(&r.actions[start..start + len], self.actions, &self.dev)?;
-            let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).map_err(be)?).map_err(be)?;
+            let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).hire()?).hire()?;
             out.extend(to_vec(&mse(&pred, &en)?)?);
         }
         Ok(out)
@@ -195,17 +195,17 @@ impl IntrinsicReward for Icm {
             for (idx, mask) in &batches {
                 let b = idx.len();
                 let rows: Vec<u32> = idx.iter().copied().chain(idx.iter().map(|&k| next_idx[k as usize])).collect();
-                let (e, tape) = self.enc.forward_tape(&gather_input(&x, &rows, &self.space, &self.dev)?).map_err(be)?;
-                let (et, en) = (e.narrow(0, 0, b).map_err(be)?, e.narrow(0, b, b).map_err(be)?);
+                let (e, tape) = self.enc.forward_tape(&gather_input(&x, &rows, &self.space, &self.dev)?).hire()?;
+                let (et, en) = (e.narrow(0, 0, b).hire()?, e.narrow(0, b, b).hire()?);
                 let acts: Vec<u32> = idx.iter().map(|&k| r.actions[k as usize]).collect();
-                let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).map_err(be)?).map_err(be)?;
+                let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).hire()?).hire()?;
                 let inv = masked_mean(&cross_entropy(&logits, &acts, &self.dev)?, mask, &self.dev)?;
                 let a = one_hot(&acts, self.actions, &self.dev)?;
-                let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).map_err(be)?).map_err(be)?;
+                let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).hire()?).hire()?;
                 let fwd = masked_mean(&mse(&pred, &en.detach())?, mask, &self.dev)?;
-                self.nets.step(&(&inv + &fwd).map_err(be)?, tape)?;
-                inv_sum += inv.to_scalar::<f32>().map_err(be)?;
-                fwd_sum += fwd.to_scalar::<f32>().map_err(be)?;
+                self.nets.step(&(&inv + &fwd).hire()?, tape)?;
+                inv_sum += inv.to_scalar::<f32>().hire()?;
+                fwd_sum += fwd.to_scalar::<f32>().hire()?;
                 acc_sum += accuracy(&logits, &acts)?;
                 nb += 1;
             }

@@ -12,9 +12,7 @@ use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::VarMap;
 use hire_core::{Error, ObsSpace, Result};
 use hire_nn::encoder::EncoderOptions;
-use hire_nn::{Adam, AdamConfig, Builder, Encoder, EncoderKind, Init, Linear, Tape};
-
-use crate::common::be;
+use hire_nn::{Adam, AdamConfig, Builder, Encoder, EncoderKind, HireResultExt, Init, Linear, Tape};
 
 /// Rows encoded per forward pass (bounds the im2col buffers; big enough for efficient GEMMs).
 const ENCODE_CHUNK: usize = 4096;
@@ -53,7 +51,7 @@ pub fn encoder(
 pub fn input(x: Vec<f32>, rows: usize, space: &ObsSpace, dev: &Device) -> Result<Tensor> {
     let mut dims = vec![rows];
     dims.extend_from_slice(&space.shape);
-    Tensor::from_vec(x, dims, dev).map_err(be)
+    Tensor::from_vec(x, dims, dev).hire()
 }
 
 /// Input tensor of the rows `idx` of `x` (each `space.len()` values).
@@ -74,12 +72,12 @@ pub fn encode_all(enc: &Encoder, x: &[f32], space: &ObsSpace, dev: &Device) -> R
     for start in (0..rows).step_by(ENCODE_CHUNK) {
         let n = ENCODE_CHUNK.min(rows - start);
         let t = input(x[start * len..(start + n) * len].to_vec(), n, space, dev)?;
-        parts.push(enc.infer(&t).map_err(be)?);
+        parts.push(enc.infer(&t).hire()?);
     }
     match parts.len() {
-        0 => Tensor::zeros((0, enc.latent()), DType::F32, dev).map_err(be),
+        0 => Tensor::zeros((0, enc.latent()), DType::F32, dev).hire(),
         1 => Ok(parts.remove(0)),
-        _ => Tensor::cat(&parts, 0).map_err(be),
+        _ => Tensor::cat(&parts, 0).hire(),
     }
 }
 
@@ -91,34 +89,34 @@ pub fn one_hot(actions: &[u32], n: usize, dev: &Device) -> Result<Tensor> {
             v[r * n + a as usize] = 1.0;
         }
     }
-    Tensor::from_vec(v, (actions.len(), n), dev).map_err(be)
+    Tensor::from_vec(v, (actions.len(), n), dev).hire()
 }
 
 /// Per-sample cross-entropy of `logits (B, A)` against action indices.
 pub fn cross_entropy(logits: &Tensor, actions: &[u32], dev: &Device) -> Result<Tensor> {
-    let a = Tensor::from_vec(actions.to_vec(), (actions.len(), 1), dev).map_err(be)?;
+    let a = Tensor::from_vec(actions.to_vec(), (actions.len(), 1), dev).hire()?;
     candle_nn::ops::log_softmax(logits, 1)
         .and_then(|lp| lp.gather(&a, 1))
         .and_then(|g| g.squeeze(1))
         .and_then(|g| g.neg())
-        .map_err(be)
+        .hire()
 }
 
 /// Per-sample mean over dims of `(a - b)^2`, `(B,)`.
 pub fn mse(a: &Tensor, b: &Tensor) -> Result<Tensor> {
-    (a - b).and_then(|d| d.sqr()).and_then(|d| d.mean(1)).map_err(be)
+    (a - b).and_then(|d| d.sqr()).and_then(|d| d.mean(1)).hire()
 }
 
 /// `sum(mask * loss) / max(sum(mask), 1)`.
 pub fn masked_mean(loss: &Tensor, mask: &[f32], dev: &Device) -> Result<Tensor> {
     let denom = mask.iter().sum::<f32>().max(1.0) as f64;
-    let m = Tensor::from_slice(mask, mask.len(), dev).map_err(be)?;
-    (loss * m).and_then(|x| x.sum_all()).and_then(|x| x / denom).map_err(be)
+    let m = Tensor::from_slice(mask, mask.len(), dev).hire()?;
+    (loss * m).and_then(|x| x.sum_all()).and_then(|x| x / denom).hire()
 }
 
 /// Accuracy of `logits` against actions (for the stats).
 pub fn accuracy(logits: &Tensor, actions: &[u32]) -> Result<f32> {
-    let pred = logits.argmax(1).and_then(|p| p.to_vec1::<u32>()).map_err(be)?;
+    let pred = logits.argmax(1).and_then(|p| p.to_vec1::<u32>()).hire()?;
     let hits = pred.iter().zip(actions).filter(|(p, a)| p == a).count();
     Ok(hits as f32 / actions.len().max(1) as f32)
 }
@@ -139,7 +137,7 @@ impl Trained {
     /// Backpropagate (through candle's graph, then the encoder's [`Tape`] if it has one) and
     /// step (no gradient clipping, as the library).
     pub fn step(&mut self, loss: &Tensor, tape: Option<Tape>) -> Result<()> {
-        let grads = hire_nn::tape::backward(loss, tape).map_err(be)?;
+        let grads = hire_nn::tape::backward(loss, tape).hire()?;
         self.adam.step(&grads)
     }
 
@@ -156,12 +154,12 @@ impl Trained {
 
 /// Save a var map as safetensors.
 pub fn save_varmap(vm: &VarMap, path: &Path) -> Result<()> {
-    vm.save(path).map_err(|e| Error::Backend(format!("{}: {}", path.display(), be(e))))
+    vm.save(path).map_err(|e| Error::Backend(format!("{}: {}", path.display(), hire_nn::candle_error(e))))
 }
 
 /// Load a var map saved by [`save_varmap`] into existing variables.
 pub fn load_varmap(vm: &mut VarMap, path: &Path) -> Result<()> {
-    vm.load(path).map_err(|e| Error::Backend(format!("{}: {}", path.display(), be(e))))
+    vm.load(path).map_err(|e| Error::Backend(format!("{}: {}", path.display(), hire_nn::candle_error(e))))
 }
 
 /// An encoder trained by inverse dynamics: `IDM(phi(s_t), phi(s_{t+1})) -> a_t` (E3B,
@@ -212,13 +210,13 @@ impl InverseDynamics {
         for (idx, mask) in batches {
             let b = idx.len();
             let rows: Vec<u32> = idx.iter().copied().chain(idx.iter().map(|&k| next_idx[k as usize])).collect();
-            let (e, tape) = self.enc.forward_tape(&gather_input(x, &rows, &self.space, &self.dev)?).map_err(be)?;
-            let (et, en) = (e.narrow(0, 0, b).map_err(be)?, e.narrow(0, b, b).map_err(be)?);
-            let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).map_err(be)?).map_err(be)?;
+            let (e, tape) = self.enc.forward_tape(&gather_input(x, &rows, &self.space, &self.dev)?).hire()?;
+            let (et, en) = (e.narrow(0, 0, b).hire()?, e.narrow(0, b, b).hire()?);
+            let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).hire()?).hire()?;
             let acts: Vec<u32> = idx.iter().map(|&k| actions[k as usize]).collect();
             let loss = masked_mean(&cross_entropy(&logits, &acts, &self.dev)?, mask, &self.dev)?;
             self.nets.step(&loss, tape)?;
-            loss_sum += loss.to_scalar::<f32>().map_err(be)?;
+            loss_sum += loss.to_scalar::<f32>().hire()?;
             acc_sum += accuracy(&logits, &acts)?;
         }
         let nb = batches.len().max(1) as f32;

@@ -25,7 +25,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder};
+use hire_nn::{Builder, Encoder, HireResultExt};
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -172,7 +172,7 @@ impl NovelD {
     fn novelty(&self, x: &[f32]) -> Result<(Vec<f32>, Tensor)> {
         let target = encode_all(&self.target, x, &self.space, &self.dev)?;
         let pred = encode_all(&self.predictor, x, &self.space, &self.dev)?;
-        let sq = (&pred - &target).and_then(|d| d.sqr()).and_then(|d| d.sum(1)).map_err(be)?;
+        let sq = (&pred - &target).and_then(|d| d.sqr()).and_then(|d| d.sum(1)).hire()?;
         Ok((to_vec(&sq)?.into_iter().map(f32::sqrt).collect(), target))
     }
 
@@ -226,13 +226,13 @@ impl IntrinsicReward for NovelD {
             let batches = train.minibatches(r.len(), &mut rng(update_seed(self.seed, self.updates)));
             for (idx, mask) in &batches {
                 let rows: Vec<u32> = idx.iter().map(|&k| cache.next_idx[k as usize]).collect();
-                let ix = Tensor::from_slice(&rows, rows.len(), &self.dev).map_err(be)?;
-                let tgt = cache.target.index_select(&ix, 0).map_err(be)?;
+                let ix = Tensor::from_slice(&rows, rows.len(), &self.dev).hire()?;
+                let tgt = cache.target.index_select(&ix, 0).hire()?;
                 let (pred, tape) =
-                    self.predictor.forward_tape(&gather_input(&cache.x, &rows, &self.space, &self.dev)?).map_err(be)?;
+                    self.predictor.forward_tape(&gather_input(&cache.x, &rows, &self.space, &self.dev)?).hire()?;
                 let loss = masked_mean(&mse(&pred, &tgt)?, mask, &self.dev)?;
                 self.nets.step(&loss, tape)?;
-                loss_sum += loss.to_scalar::<f32>().map_err(be)?;
+                loss_sum += loss.to_scalar::<f32>().hire()?;
                 nb += 1;
             }
             self.updates += 1;

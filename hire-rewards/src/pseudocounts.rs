@@ -16,6 +16,7 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{Error, IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
+use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -203,7 +204,7 @@ impl IntrinsicReward for PseudoCounts {
         self.net.nets.save(dir, "nets")?;
         let rows: usize = st.lens.iter().sum();
         let flat: Vec<f32> = m.mem.iter().flatten().copied().collect();
-        let t = Tensor::from_vec(flat, (rows, m.dim), &self.dev).map_err(be)?;
+        let t = Tensor::from_vec(flat, (rows, m.dim), &self.dev).hire()?;
         save_tensors(&dir.join("memory.safetensors"), &[("memory", &t)])
     }
 

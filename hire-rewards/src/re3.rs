@@ -18,7 +18,7 @@ use candle_core::Device;
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout};
-use hire_nn::{Builder, Encoder};
+use hire_nn::{Builder, Encoder, HireResultExt};
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -168,7 +168,7 @@ impl IntrinsicReward for Re3 {
         self.obs_norm = st.obs_norm;
         self.scaler = st.scaler;
         // Own the storage (slice_set writes in place).
-        self.ring = Ring { meta: st.ring, data: data.copy().map_err(be)? };
+        self.ring = Ring { meta: st.ring, data: data.copy().hire()? };
         Ok(())
     }
 }

@@ -11,9 +11,10 @@
 
 use candle_core::{DType, Device, Tensor};
 use hire_core::{Error, Result};
+use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::{be, to_env_major, to_vec, with_slice};
+use crate::common::{to_env_major, to_vec, with_slice};
 use crate::knn::{k_smallest, sq_dist};
 
 /// How the k-NN distances become a reward.
@@ -52,7 +53,7 @@ pub struct Ring {
 
 impl Ring {
     pub fn new(envs: usize, capacity: usize, dim: usize, dev: &Device) -> Result<Self> {
-        let data = Tensor::zeros((envs, capacity, dim), DType::F32, dev).map_err(be)?;
+        let data = Tensor::zeros((envs, capacity, dim), DType::F32, dev).hire()?;
         Ok(Self { meta: RingMeta { envs, capacity, dim, pos: 0, filled: 0, norms: vec![0.0; envs * capacity] }, data })
     }
 
@@ -67,13 +68,13 @@ impl Ring {
         }
         let kept = steps - skip;
         let env_major = to_env_major(&emb[skip * n * l..], kept, n, l);
-        let src = Tensor::from_vec(env_major, (n, kept, l), self.data.device()).map_err(be)?;
+        let src = Tensor::from_vec(env_major, (n, kept, l), self.data.device()).hire()?;
         let mut done = 0;
         while done < kept {
             let pos = self.meta.pos;
             let len = (cap - pos).min(kept - done);
-            let part = src.narrow(1, done, len).and_then(|p| p.contiguous()).map_err(be)?;
-            self.data.slice_set(&part, 1, pos).map_err(be)?;
+            let part = src.narrow(1, done, len).and_then(|p| p.contiguous()).hire()?;
+            self.data.slice_set(&part, 1, pos).hire()?;
             for t in 0..len {
                 let step = skip + done + t;
                 slots[step] = Some(pos + t);
@@ -97,8 +98,8 @@ impl Ring {
         if steps == 0 || n == 0 || filled == 0 || k == 0 {
             return Ok(vec![0.0; steps * n]);
         }
-        let q = Tensor::from_vec(to_env_major(emb, steps, n, l), (n, steps, l), self.data.device()).map_err(be)?;
-        let dots = to_vec(&q.matmul(&self.data.t().map_err(be)?).map_err(be)?)?; // (n, steps, cap)
+        let q = Tensor::from_vec(to_env_major(emb, steps, n, l), (n, steps, l), self.data.device()).hire()?;
+        let dots = to_vec(&q.matmul(&self.data.t().hire()?).hire()?)?; // (n, steps, cap)
         let mut out = vec![0.0f32; steps * n];
         with_slice(&self.data, |buf| {
             let mut row = vec![0.0f32; filled];

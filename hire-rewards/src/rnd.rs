@@ -15,7 +15,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder};
+use hire_nn::{Builder, Encoder, HireResultExt};
 use serde::{Deserialize, Serialize};
 
 use crate::common::*;
@@ -189,12 +189,12 @@ impl IntrinsicReward for Rnd {
             let batches = train.minibatches(r.len(), &mut rng(update_seed(self.seed, self.updates)));
             for (idx, mask) in &batches {
                 let inp = gather_input(&cache.x, idx, &self.space, &self.dev)?;
-                let ix = Tensor::from_slice(idx, idx.len(), &self.dev).map_err(be)?;
-                let tgt = cache.target.index_select(&ix, 0).map_err(be)?;
-                let (pred, tape) = self.predictor.forward_tape(&inp).map_err(be)?;
+                let ix = Tensor::from_slice(idx, idx.len(), &self.dev).hire()?;
+                let tgt = cache.target.index_select(&ix, 0).hire()?;
+                let (pred, tape) = self.predictor.forward_tape(&inp).hire()?;
                 let loss = masked_mean(&mse(&pred, &tgt)?, mask, &self.dev)?;
                 self.nets.step(&loss, tape)?;
-                loss_sum += loss.to_scalar::<f32>().map_err(be)?;
+                loss_sum += loss.to_scalar::<f32>().hire()?;
                 nb += 1;
             }
             self.updates += 1;

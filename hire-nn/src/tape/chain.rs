@@ -121,7 +121,12 @@ pub(super) fn forward(
                 None => with_f32(&l.weight, |w| gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
             }
             if y.len() < r * o {
-                set_len_written(y, r * o);
+                // SAFETY: the gemm_into just above wrote all r * o values of y's buffer, which has
+                // room for them (`Vec::with_capacity(r * o)`; pooled buffers are already that long).
+                #[allow(unsafe_code)]
+                unsafe {
+                    set_len_written(y, r * o)
+                };
             }
             Ok(())
         };

@@ -1,7 +1,8 @@
 //! The tape's raw kernels, and with them every `unsafe` of the tape: GEMM through the `gemm`
 //! crate's raw strided pointers (operand bounds checked first), writing into a vector's spare
 //! capacity, and the AVX-512 entry points of the activation loops of [`super::activations`]
-//! (taken only after runtime detection).
+//! (taken only after runtime detection). The one exception: the callers of [`set_len_written`]
+//! (here, `chain.rs` and `graph.rs`) vouch for its precondition, each in a local `unsafe` block.
 
 use super::activations::{Act, act_backward_plain, bias_act_plain};
 
@@ -45,7 +46,11 @@ pub(super) fn matmul(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, 
 pub(super) fn matmul_new(m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) -> Vec<f32> {
     let mut v = Vec::with_capacity(m * n);
     gemm_into(v.as_mut_ptr(), m, n, k, a, b);
-    set_len_written(&mut v, m * n);
+    // SAFETY: gemm_into just wrote all m * n values into v's buffer (capacity m * n).
+    #[allow(unsafe_code)]
+    unsafe {
+        set_len_written(&mut v, m * n)
+    };
     v
 }
 
@@ -90,10 +95,17 @@ pub(super) fn gemm_into(dst: *mut f32, m: usize, n: usize, k: usize, a: Mat<'_>,
 }
 
 /// `v.set_len(n)` after [`gemm_into`] wrote all `n` values into its spare capacity.
+///
+/// # Panics
+/// If `v`'s capacity is less than `n`.
+///
+/// # Safety
+/// The first `n` values of `v`'s buffer must be initialised: already in `v`, or written since
+/// (by [`gemm_into`] into `v.as_mut_ptr()` with room for, and an output of, at least `n` values).
 #[allow(unsafe_code)]
-pub(super) fn set_len_written(v: &mut Vec<f32>, n: usize) {
+pub(super) unsafe fn set_len_written(v: &mut Vec<f32>, n: usize) {
     assert!(v.capacity() >= n);
-    // SAFETY: gemm_into initialised the first n values (capacity checked).
+    // SAFETY: the caller vouches that the first n values are initialised; the capacity is checked.
     unsafe { v.set_len(n) };
 }
 

@@ -185,7 +185,13 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
                     })?,
                 }
                 if y.len() < size {
-                    set_len_written(&mut y, size);
+                    // SAFETY: the gemm_into just above wrote the layer's whole output, all `size`
+                    // values, into y's buffer (`Vec::with_capacity(size)`; pooled buffers are already
+                    // that long).
+                    #[allow(unsafe_code)]
+                    unsafe {
+                        set_len_written(&mut y, size)
+                    };
                 }
                 with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
             }
