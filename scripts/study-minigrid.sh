@@ -5,6 +5,9 @@
 #   scripts/study-minigrid.sh                      # every env, seeds 0..5
 #   ENVS=DoorKey-8x8 SEEDS=0..3 scripts/study-minigrid.sh   # one step of it
 #
+# Variables: ENVS, SEEDS, STEPS, SPECS (;-separated), JOBS, NUM_ENVS, OUT (a `.../runs`
+# directory; the report goes beside it), EXTRA (more `hire run` arguments), HIRE (a binary).
+#
 # `hire sweep` skips every run that already has a summary.json, so the study can be run in steps
 # (each step committed: summary.json and metrics.jsonl of every run, never checkpoints) and
 # continued from a fresh clone. Networks: the library's small `espeholt` encoder (latent 128) for
@@ -16,6 +19,7 @@ ENVS="${ENVS:-DoorKey-8x8,KeyCorridorS3R3,MultiRoom-N4-S5}"
 SEEDS="${SEEDS:-0..5}"
 STEPS="${STEPS:-1000000}"
 JOBS="${JOBS:-2}"
+NUM_ENVS="${NUM_ENVS:-32}"
 OUT="${OUT:-docs/study-minigrid/runs}"
 SPECS="${SPECS:-extrinsic;C(N,R,I);N;R;I;E;S(N,R,I);M(N,R,I);P(N,R,I)}"
 # Extra `hire run` arguments, e.g. EXTRA="--set mixing=paper" for the paper's literal formula.
@@ -36,7 +40,7 @@ export RAYON_NUM_THREADS=1
 start=$(date +%s)
 # shellcheck disable=SC2086 # EXTRA is a list of words on purpose
 "$HIRE" sweep --specs "$SPECS" --envs "$ENVS" --seeds "$SEEDS" --steps "$STEPS" \
-    --jobs "$JOBS" --threads 1 --out "$OUT" -- --num-envs 32 "${nets[@]}" $EXTRA
+    --jobs "$JOBS" --threads 1 --out "$OUT" -- --num-envs "$NUM_ENVS" "${nets[@]}" $EXTRA
 # Checkpoints are for resuming interrupted runs; the study keeps only the small files.
 find "$OUT" -type d -name checkpoints -prune -exec rm -rf {} +
 "$HIRE" report "$OUT" --out "${OUT%/runs}/report"
