@@ -288,8 +288,6 @@ impl Trainer {
         let t_all = Instant::now();
         let mut time = Timing::default();
         let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
-        let len = self.rollout.obs_len();
-        let n_act = self.env.action_space().n;
         let u = self.st.update;
 
         // Learning-rate annealing, as CleanRL: frac = 1 - (iteration - 1) / num_iterations.
@@ -306,46 +304,7 @@ impl Trainer {
         self.rollout.t0 = u * t_len as u64;
 
         // ---- Rollout: one batched forward over the envs per step.
-        let mut actions = vec![0u32; n];
-        for t in 0..t_len {
-            let ti = Instant::now();
-            let obs = self.env.obs();
-            self.rollout.obs.write_at(t * n * len, obs);
-            let x = self.agent.input(obs, n)?;
-            let (logp, vals) = self.agent.act_host(&x)?;
-            for i in 0..n {
-                let row = &logp[i * n_act..(i + 1) * n_act];
-                let a = sample_categorical(row, self.st.rng.uniform_f32());
-                actions[i] = a as u32;
-                self.logp[t * n + i] = row[a];
-            }
-            self.values[t * n * heads..(t + 1) * n * heads].copy_from_slice(&vals);
-            time.inference_s += ti.elapsed().as_secs_f64();
-
-            let te = Instant::now();
-            self.env.step(&actions)?;
-            time.env_s += te.elapsed().as_secs_f64();
-            self.action_log.extend_from_slice(&actions);
-
-            let r = &mut self.rollout;
-            let rows = t * n..(t + 1) * n;
-            r.next_obs.write_at(t * n * len, self.env.final_obs());
-            r.actions[rows.clone()].copy_from_slice(&actions);
-            r.rewards[rows.clone()].copy_from_slice(self.env.rewards());
-            r.terminated[rows.clone()].copy_from_slice(self.env.terminated());
-            r.truncated[rows.clone()].copy_from_slice(self.env.truncated());
-            r.episode_start[rows.clone()].copy_from_slice(&self.st.episode_start);
-            for i in 0..n {
-                self.st.episode_start[i] = r.terminated[t * n + i] || r.truncated[t * n + i];
-            }
-            for e in self.env.finished() {
-                self.st.episodes.push(*e);
-            }
-            if use_hook {
-                self.hook.watch(&self.rollout.transition(t))?;
-            }
-            self.st.global_step += n as u64;
-        }
+        self.rollout_steps(use_hook, &mut time)?;
 
         // ---- Intrinsic rewards, computed by the hook on the finished rollout.
         let (fused, components) = if use_hook {
@@ -408,6 +367,55 @@ impl Trainer {
             components,
             time,
         })
+    }
+
+    /// `num_steps` env steps into the rollout buffers: one batched policy forward per step,
+    /// actions sampled from the training RNG, the hook's `watch` after each step.
+    fn rollout_steps(&mut self, use_hook: bool, time: &mut Timing) -> Result<()> {
+        let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
+        let len = self.rollout.obs_len();
+        let n_act = self.env.action_space().n;
+        let mut actions = vec![0u32; n];
+        for t in 0..t_len {
+            let ti = Instant::now();
+            let obs = self.env.obs();
+            self.rollout.obs.write_at(t * n * len, obs);
+            let x = self.agent.input(obs, n)?;
+            let (logp, vals) = self.agent.act_host(&x)?;
+            for i in 0..n {
+                let row = &logp[i * n_act..(i + 1) * n_act];
+                let a = sample_categorical(row, self.st.rng.uniform_f32());
+                actions[i] = a as u32;
+                self.logp[t * n + i] = row[a];
+            }
+            self.values[t * n * heads..(t + 1) * n * heads].copy_from_slice(&vals);
+            time.inference_s += ti.elapsed().as_secs_f64();
+
+            let te = Instant::now();
+            self.env.step(&actions)?;
+            time.env_s += te.elapsed().as_secs_f64();
+            self.action_log.extend_from_slice(&actions);
+
+            let r = &mut self.rollout;
+            let rows = t * n..(t + 1) * n;
+            r.next_obs.write_at(t * n * len, self.env.final_obs());
+            r.actions[rows.clone()].copy_from_slice(&actions);
+            r.rewards[rows.clone()].copy_from_slice(self.env.rewards());
+            r.terminated[rows.clone()].copy_from_slice(self.env.terminated());
+            r.truncated[rows.clone()].copy_from_slice(self.env.truncated());
+            r.episode_start[rows.clone()].copy_from_slice(&self.st.episode_start);
+            for i in 0..n {
+                self.st.episode_start[i] = r.terminated[t * n + i] || r.truncated[t * n + i];
+            }
+            for e in self.env.finished() {
+                self.st.episodes.push(*e);
+            }
+            if use_hook {
+                self.hook.watch(&self.rollout.transition(t))?;
+            }
+            self.st.global_step += n as u64;
+        }
+        Ok(())
     }
 
     /// The critic's reward streams, one per value head. Paper mixing: one episodic stream
