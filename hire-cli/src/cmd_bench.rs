@@ -12,12 +12,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Args;
-use hire_core::registry;
 use hire_core::spec::{Spec, paper_rewards};
+use hire_core::{RunRequest, registry};
 use hire_ppo::{Timing, Trainer};
 
-use crate::Failure;
-use crate::cmd_run::{RunArgs, build, resolve};
+use crate::cmd_run::{build, resolve_request};
+use crate::failure::Failure;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -101,26 +101,15 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
                 ]);
             }
         }
-        let args = RunArgs {
-            spec: spec.to_string(),
-            env: a.env.clone(),
+        let req = RunRequest {
             steps: Some(a.steps),
-            seed: a.seed,
             num_envs: Some(a.num_envs),
-            preset: None,
-            config: None,
             set,
-            beta0: None,
-            kappa: None,
-            threads: None,
             out: "bench".into(),
-            resume: None,
-            force: false,
             quiet: true,
-            pretrain_steps: None,
-            finetune_steps: None,
+            ..RunRequest::new(spec.to_string(), a.env.clone(), a.seed)
         };
-        let rc = resolve(&args)?;
+        let rc = resolve_request(&req)?;
         let (env, hook) = build(&rc, rc.ppo.num_envs)?;
         let mut trainer = Trainer::new(rc.ppo.clone(), env, Box::new(hook))?;
         let mut t = Timing::default();

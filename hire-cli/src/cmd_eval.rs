@@ -7,8 +7,8 @@ use hire_core::{EnvOptions, registry};
 use hire_envs::render::{GifWriter, RgbImage};
 use hire_ppo::Policy;
 
-use crate::Failure;
 use crate::cmd_run::RunConfig;
+use crate::failure::Failure;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {

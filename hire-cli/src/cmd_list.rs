@@ -3,7 +3,7 @@
 use clap::{Args, ValueEnum};
 use hire_core::registry;
 
-use crate::Failure;
+use crate::failure::Failure;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum What {

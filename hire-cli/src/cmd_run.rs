@@ -15,12 +15,12 @@ use std::time::Instant;
 
 use clap::Args;
 use hire_core::hybrid::merge_config;
-use hire_core::{Device, EnvOptions, Error, HybridReward, RewardContext, Spec, VecEnv, registry};
+use hire_core::{Device, EnvOptions, Error, HybridReward, RewardContext, RunRequest, Spec, VecEnv, registry};
 use hire_ppo::{MetricsRecord, MetricsWriter, Phase, PpoConfig, RewardMode, Trainer};
 use hire_report::RunSummary;
 use serde::{Deserialize, Serialize};
 
-use crate::Failure;
+use crate::failure::Failure;
 
 #[derive(Debug, Args, Clone)]
 pub struct RunArgs {
@@ -49,7 +49,8 @@ pub struct RunArgs {
     pub beta0: Option<f64>,
     #[arg(long)]
     pub kappa: Option<f64>,
-    /// Compute threads (default 1: fastest and reproducible on small machines).
+    /// Worker threads (default: one per core). The reward modules train beside the PPO update and
+    /// score side by side; each GEMM stays on one thread. Seeded results are the same for any count.
     #[arg(long)]
     pub threads: Option<usize>,
     #[arg(long, default_value = "runs")]
@@ -69,6 +70,31 @@ pub struct RunArgs {
     /// ...then on extrinsic rewards only for M steps (default: --steps or the preset's).
     #[arg(long, requires = "pretrain_steps")]
     pub finetune_steps: Option<u64>,
+}
+
+impl From<&RunArgs> for RunRequest {
+    /// The one conversion from the command line: every flag into its field of the request.
+    fn from(a: &RunArgs) -> Self {
+        RunRequest {
+            spec: a.spec.clone(),
+            env: a.env.clone(),
+            seed: a.seed,
+            steps: a.steps,
+            num_envs: a.num_envs,
+            preset: a.preset.clone(),
+            config: a.config.clone(),
+            set: a.set.clone(),
+            beta0: a.beta0,
+            kappa: a.kappa,
+            threads: a.threads,
+            out: a.out.clone(),
+            resume: a.resume.clone(),
+            force: a.force,
+            quiet: a.quiet,
+            pretrain_steps: a.pretrain_steps,
+            finetune_steps: a.finetune_steps,
+        }
+    }
 }
 
 /// The resolved run, as written to `config.toml` (and read back by `--resume` and `hire eval`).
@@ -134,13 +160,18 @@ fn toml_count(v: &toml::Value) -> Option<u64> {
 
 /// Resolve everything from the command line; no env is stepped and nothing is written.
 pub fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
-    let spec = Spec::parse(&a.spec)?;
-    let family = registry::find_env_family(&a.env);
-    if family.is_none() {
+    resolve_request(&RunRequest::from(a))
+}
+
+/// Resolve a run request: spec, env, preset, config file, `--set` overrides and flags, in that
+/// order; no env is stepped and nothing is written.
+pub fn resolve_request(a: &RunRequest) -> Result<RunConfig, Failure> {
+    let spec = a.parsed_spec()?;
+    if registry::find_env_family(&a.env).is_none() {
+        // Not a registered id: `make`'s error names the closest ones.
         hire_envs::make(&a.env, &EnvOptions::default())?;
     }
-    let preset = a.preset.clone().unwrap_or_else(|| family.map(|f| f.preset).unwrap_or("minigrid").to_string());
-    let mut ppo = PpoConfig::preset(&preset)?;
+    let mut ppo = PpoConfig::preset(&a.preset_name())?;
     let preset_minibatches = (ppo.batch_size() / ppo.minibatch_size).max(1);
     let mut over = Overrides::default();
     if let Some(path) = &a.config {
@@ -239,7 +270,7 @@ fn apply_set(item: &str, ppo: &mut PpoConfig, over: &mut Overrides) -> Result<()
 }
 
 /// The flags that override PPO fields and the step budget; returns (steps, pretrain steps).
-fn apply_flags(a: &RunArgs, spec: &Spec, ppo: &mut PpoConfig) -> Result<(u64, u64), Failure> {
+fn apply_flags(a: &RunRequest, spec: &Spec, ppo: &mut PpoConfig) -> Result<(u64, u64), Failure> {
     if let Some(n) = a.num_envs {
         check_rollout_size("--num-envs", n as u64, ppo.num_steps as u64)?;
         ppo.num_envs = n;
@@ -254,10 +285,7 @@ fn apply_flags(a: &RunArgs, spec: &Spec, ppo: &mut PpoConfig) -> Result<(u64, u6
         ppo.threads = t;
     }
     ppo.seed = a.seed;
-    // The ALE-5 preset carries the paper's unsupervised protocol (5M intrinsic-only steps first);
-    // an extrinsic-only spec has nothing to pre-train on.
-    let pretrain = a.pretrain_steps.unwrap_or(if *spec == Spec::Extrinsic { 0 } else { ppo.pretrain_steps });
-    let steps = a.finetune_steps.or(a.steps).unwrap_or(ppo.total_steps);
+    let (steps, pretrain) = a.budget(spec, ppo.total_steps, ppo.pretrain_steps);
     ppo.total_steps = steps;
     ppo.pretrain_steps = pretrain;
     if steps == 0 {
@@ -391,10 +419,15 @@ impl ComponentMeans {
 }
 
 pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
+    run_request(&RunRequest::from(&a), interrupted)
+}
+
+/// `hire run` for a request: resolve, build, train through its phases, write `summary.json`.
+pub fn run_request(a: &RunRequest, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
     let (rc, dir, resuming) = match &a.resume {
-        Some(dir) => (resumed_config(&a, dir)?, dir.clone(), true),
+        Some(dir) => (resumed_config(a, dir)?, dir.clone(), true),
         None => {
-            let (rc, dir) = fresh_config(&a)?;
+            let (rc, dir) = fresh_config(a)?;
             (rc, dir, false)
         }
     };
@@ -430,13 +463,13 @@ pub fn run(a: RunArgs, interrupted: Arc<AtomicBool>) -> Result<(), Failure> {
 
 /// `--resume DIR`: the run's own `config.toml`, checked against the command line and for a
 /// checkpoint to continue from.
-fn resumed_config(a: &RunArgs, dir: &Path) -> Result<RunConfig, Failure> {
+fn resumed_config(a: &RunRequest, dir: &Path) -> Result<RunConfig, Failure> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         usage(format!("--resume {}: cannot read config.toml ({e}); is it a run directory?", dir.display()))
     })?;
     let rc: RunConfig = toml::from_str(&text).map_err(|e| usage(format!("{}: {}", path.display(), e.message())))?;
-    let given = Spec::parse(&a.spec)?.to_string();
+    let given = a.parsed_spec()?.to_string();
     if given != rc.spec || env_dir_name(&a.env) != env_dir_name(&rc.env) {
         return Err(usage(format!(
             "--resume {}: that run is `{}` on {}, not `{given}` on {}",
@@ -465,10 +498,9 @@ fn resumed_config(a: &RunArgs, dir: &Path) -> Result<RunConfig, Failure> {
 }
 
 /// A new run: the resolved config and its directory, which must not exist unless `--force`.
-fn fresh_config(a: &RunArgs) -> Result<(RunConfig, PathBuf), Failure> {
-    let rc = resolve(a)?;
-    let spec = Spec::parse(&rc.spec)?;
-    let dir = hire_core::spec_run_dir(&a.out, &rc.env, &spec, rc.seed);
+fn fresh_config(a: &RunRequest) -> Result<(RunConfig, PathBuf), Failure> {
+    let rc = resolve_request(a)?;
+    let dir = a.run_dir()?;
     if dir.exists() && !a.force {
         return Err(usage(format!(
             "{} already exists; pass --resume {} to continue it or --force to start over",
@@ -585,12 +617,12 @@ fn finish(
         status: Some(status.to_string()),
         error: error.clone(),
         num_envs: Some(rc.ppo.num_envs as u64),
-        threads: Some(rc.ppo.threads as u64),
+        threads: Some(rc.ppo.resolved_threads() as u64),
         pretrain_steps: (rc.pretrain_steps > 0).then_some(rc.pretrain_steps),
         finetune_steps: (rc.pretrain_steps > 0).then_some(rc.steps),
         extra: BTreeMap::new(),
     };
-    summary.write(&dir.join("summary.json"))?;
+    summary.write(&dir.join(hire_core::run::SUMMARY_FILE))?;
     let episodes = match (ret, succ) {
         (Some(r), Some(s)) => format!("return {r:.3}, success {s:.2}"),
         (Some(r), None) => format!("return {r:.3}"),

@@ -4,7 +4,7 @@ use clap::Args;
 use hire_core::spec::{Member, Spec, candidates, paper_rewards, parse_family};
 use hire_core::{Error, registry};
 
-use crate::Failure;
+use crate::failure::Failure;
 
 #[derive(Debug, Args)]
 pub struct SpecArgs {

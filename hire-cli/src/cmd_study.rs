@@ -4,9 +4,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use clap::Args;
+use hire_core::RunRequest;
 use hire_report::{LocalOptions, Normalization, ReportOptions, SlurmOptions, scores, sweep};
 
-use crate::Failure;
+use crate::failure::Failure;
 
 #[derive(Debug, Args)]
 pub struct SweepArgs {
@@ -58,10 +59,10 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
         }
     }
     let plan = hire_report::expand(&a.specs, &a.envs, seeds)?;
-    let mut extra = a.run_args.clone();
-    if let Some(s) = a.steps {
-        extra.extend(["--steps".to_string(), s.to_string()]);
-    }
+    // What every run shares, in `hire run`'s own syntax, then the user's arguments verbatim.
+    let shared = RunRequest { steps: a.steps, ..RunRequest::default() };
+    let mut extra = shared.option_args();
+    extra.extend(a.run_args.iter().cloned());
     let hire_bin = std::env::current_exe()
         .map_err(|e| Failure { code: 1, message: format!("cannot find the hire binary: {e}") })?;
     if a.slurm {

@@ -12,7 +12,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Parser, Subcommand};
-use hire_core::Error;
 
 // The built-in plugins: naming them here links their registrations into every consumer of hire-cli.
 use hire_envs as _;
@@ -34,6 +33,9 @@ mod cmd_list;
 pub mod cmd_run;
 mod cmd_spec;
 mod cmd_study;
+mod failure;
+
+pub use failure::Failure;
 
 /// hire: hybrid intrinsic rewards for reinforcement learning.
 #[derive(Debug, Parser)]
@@ -62,30 +64,6 @@ pub enum Command {
     Sweep(cmd_study::SweepArgs),
     /// Rankings, strategy IQM with bootstrap CIs, tables and plots over a runs directory.
     Report(cmd_study::ReportArgs),
-}
-
-/// A command failure with its exit status: 2 for bad input (nothing was run), 1 otherwise.
-#[derive(Debug)]
-pub struct Failure {
-    pub code: u8,
-    pub message: String,
-}
-
-impl From<Error> for Failure {
-    fn from(e: Error) -> Self {
-        let code = match e {
-            Error::Spec { .. } | Error::Unknown(_) | Error::Config(_) | Error::Registry(_) => 2,
-            _ => 1,
-        };
-        Failure { code, message: e.to_string() }
-    }
-}
-
-impl Failure {
-    /// A bad-input failure (exit 2).
-    pub fn usage(message: impl Into<String>) -> Self {
-        Failure { code: 2, message: message.into() }
-    }
 }
 
 /// A flag that Ctrl-C sets: training loops finish the current update, then write their
@@ -118,15 +96,10 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     hire_ppo::keep_freed_memory();
     // candle's matmul reads RAYON_NUM_THREADS on every call, and rayon sizes its global pool from
-    // it once, on first use (hire-nn's crate docs): set it before any work.
-    let threads = match &cli.command {
-        Command::Run(a) => a.threads,
-        _ => None,
-    };
-    match threads {
-        Some(n) => hire_ppo::set_threads(n),
-        None if std::env::var_os("RAYON_NUM_THREADS").is_none() => hire_ppo::set_threads(1),
-        None => {}
+    // it once, on first use (hire-nn's crate docs): one thread per GEMM, set before any work.
+    // `--threads` is the number of hire's own workers (PpoConfig::threads), not GEMM threads.
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        hire_ppo::set_threads(1);
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -260,6 +260,23 @@ fn same_seed_gives_identical_metrics() {
     assert_eq!(deterministic(&metrics(&da)), deterministic(&metrics(&db)));
 }
 
+/// The reward modules train beside the PPO update and score side by side with more threads; the
+/// run is the same, bit for bit.
+#[test]
+fn worker_threads_do_not_change_a_seeded_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |threads: &str, out: &str| {
+        let mut a = short("S(N,R,I,E)", "Empty-5x5", 768);
+        let at = a.iter().position(|x| x == "--threads").unwrap();
+        a[at + 1] = threads.into();
+        a.extend(["--out".into(), out.into()]);
+        deterministic(&metrics(&run_ok(&a, tmp.path())))
+    };
+    let one = run("1", "one");
+    assert_eq!(one, run("2", "two"));
+    assert_eq!(one, run("3", "three"));
+}
+
 #[test]
 fn sweep_then_report() {
     let tmp = tempfile::tempdir().unwrap();
@@ -366,4 +383,46 @@ fn sweep_finds_the_runs_of_a_full_minigrid_id_and_skips_them_when_resubmitted() 
     assert!(out.contains("1 runs: 0 done now, 1 skipped (already done), 0 failed"), "{out}");
     let (ok, out, err) = sweep(&["--slurm"]);
     assert!(!ok && err.contains("nothing to submit"), "{out}\n{err}");
+}
+
+/// Env ids in the three forms a user types: full MiniGrid ids, bare ones, and bridged ones, which
+/// need no Python here: `hire run` settles its directory before it builds the env.
+const ID_FORMS: [&str; 4] = ["MiniGrid-DoorKey-8x8-v0", "DoorKey-8x8", "procgen:maze", "ale:Phoenix"];
+
+#[test]
+fn hire_run_writes_where_the_sweep_plans_and_a_finished_sweep_is_skipped() {
+    use hire_cli as _; // the registry the plan is expanded against
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let out = Path::new("S");
+    let ids: Vec<String> = ID_FORMS.iter().map(|s| s.to_string()).collect();
+    let plan = hire_report::expand("extrinsic;C(N,R)", &ids, 0..2).unwrap();
+    for r in &plan {
+        let req = r.request(out);
+        let dir = r.run_dir(out);
+        assert_eq!(req.run_dir().unwrap(), dir);
+        // `hire run`, given the request's own command line, refuses to overwrite the directory it
+        // would write, and names it: the one the sweep planned.
+        std::fs::create_dir_all(p.join(&dir)).unwrap();
+        let args = req.to_args();
+        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        let o = hire(&refs, p);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with(&format!("error: {} already exists;", dir.display())), "{args:?}: {err}");
+        std::fs::write(p.join(req.summary_path().unwrap()), "{}").unwrap();
+    }
+    // Every run has its summary: resubmitting skips them all, locally and on Slurm.
+    let envs = ID_FORMS.join(",");
+    let sweep = ["sweep", "--specs", "extrinsic;C(N,R)", "--envs", &envs, "--seeds", "0..2", "--out", "S"];
+    let o = hire(&sweep, p);
+    let (stdout, err) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{err}");
+    let n = plan.len();
+    assert_eq!(n, 16);
+    let want = format!("{n} runs: 0 done now, {n} skipped (already done), 0 failed");
+    assert!(stdout.contains(&want), "{stdout}\n{err}");
+    let o = hire(&[&sweep[..], &["--slurm"]].concat(), p);
+    let (stdout, err) = text(&o);
+    assert!(!o.status.success() && err.contains("nothing to submit"), "{stdout}\n{err}");
 }

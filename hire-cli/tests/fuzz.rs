@@ -137,7 +137,7 @@ fn args(spec: &str, env: &str, set: Vec<String>) -> RunArgs {
     }
 }
 
-const ALL_REWARDS: [&str; 6] = ["ngu", "re3", "icm", "e3b", "rnd", "pseudocounts"];
+const ALL_REWARDS: [&str; 9] = ["ngu", "re3", "icm", "e3b", "rnd", "pseudocounts", "ride", "disagreement", "noveld"];
 
 /// Every field of every reward's default config, as `reward.field` (nested with `.`).
 fn reward_keys() -> Vec<String> {

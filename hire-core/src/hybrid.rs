@@ -19,7 +19,6 @@ pub struct ComponentStats {
     pub name: String,
     pub mean: f32,
     pub std: f32,
-    pub update: UpdateStats,
 }
 
 /// What the hook hands back to the RL loop per rollout.
@@ -28,9 +27,8 @@ pub struct HookOutput {
     /// Fused intrinsic rewards `f(I_1..I_n)`, `T x N`, before `beta`.
     pub fused: RewardMatrix,
     pub components: Vec<ComponentStats>,
-    /// Seconds spent in `compute` and in `update` of the modules.
+    /// Wall-clock seconds of the modules' `compute`.
     pub compute_s: f64,
-    pub update_s: f64,
 }
 
 /// The intrinsic-reward side of an RL loop. PPO talks to this and knows nothing of specific rewards.
@@ -45,8 +43,18 @@ pub trait RewardHook: Send {
     fn wants_obs_warmup(&self) -> bool;
     /// Feed warm-up observations.
     fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()>;
-    /// Compute (with the rollout's networks), then update every module, then fuse.
+    /// Score the rollout with every module's networks as they were while it was collected, and
+    /// fuse. No training: that is [`update`](Self::update), called next on the same rollout.
     fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput>;
+    /// Train every module on the rollout that [`compute`](Self::compute) just scored. The trainer
+    /// runs it beside its own PPO update on that rollout (they share nothing), so its results do
+    /// not depend on whether or how it is scheduled.
+    fn update(&mut self, _rollout: &Rollout) -> Result<Vec<(String, UpdateStats)>> {
+        Ok(Vec::new())
+    }
+    /// How many threads the hook may use: `compute` spreads the modules over `threads`, `update`
+    /// over `threads - 1` (one runs the PPO update meanwhile).
+    fn set_threads(&mut self, _threads: usize) {}
     fn save(&self, dir: &Path) -> Result<()>;
     fn load(&mut self, dir: &Path) -> Result<()>;
 }
@@ -61,6 +69,9 @@ pub struct HybridReward {
     spec: Spec,
     modules: Vec<Box<dyn IntrinsicReward>>,
     root: Option<Node>,
+    threads: usize,
+    /// Each module's last `compute` and `update` seconds: how the next ones are spread.
+    cost: Vec<(f64, f64)>,
 }
 
 impl std::fmt::Debug for HybridReward {
@@ -125,7 +136,8 @@ impl HybridReward {
             modules.push((entry.build)(&c, &cfg)?);
         }
         let root = Self::node(spec, &names)?;
-        Ok(Self { spec: spec.clone(), modules, root })
+        let cost = vec![(0.0, 0.0); modules.len()];
+        Ok(Self { spec: spec.clone(), modules, root, threads: 1, cost })
     }
 
     fn node(spec: &Spec, names: &[String]) -> Result<Option<Node>> {
@@ -173,6 +185,47 @@ impl HybridReward {
     }
 }
 
+/// `f` on every module, spread over up to `threads` scoped threads, results in module order.
+/// Modules go to the least-loaded worker, longest first by `cost` (their last run's seconds); a
+/// module's work touches only that module, so the results do not depend on the spread.
+fn on_workers<T: Send>(
+    modules: &mut [Box<dyn IntrinsicReward>],
+    cost: &[f64],
+    threads: usize,
+    f: impl Fn(&mut dyn IntrinsicReward) -> Result<T> + Sync,
+) -> Result<Vec<T>> {
+    let workers = threads.clamp(1, modules.len().max(1));
+    if workers == 1 {
+        return modules.iter_mut().map(|m| f(m.as_mut())).collect();
+    }
+    let mut order: Vec<usize> = (0..modules.len()).collect();
+    order.sort_by(|&a, &b| cost[b].total_cmp(&cost[a]).then(a.cmp(&b)));
+    let mut load = vec![0.0f64; workers];
+    let mut worker_of = vec![0usize; modules.len()];
+    for k in order {
+        let w = (0..workers).min_by(|&a, &b| load[a].total_cmp(&load[b])).unwrap_or(0);
+        worker_of[k] = w;
+        load[w] += cost[k].max(1e-9);
+    }
+    let mut groups: Vec<Vec<(usize, &mut Box<dyn IntrinsicReward>)>> = (0..workers).map(|_| Vec::new()).collect();
+    for (k, m) in modules.iter_mut().enumerate() {
+        groups[worker_of[k]].push((k, m));
+    }
+    let mut out: Vec<Option<Result<T>>> = (0..worker_of.len()).map(|_| None).collect();
+    std::thread::scope(|s| {
+        let handles: Vec<_> = groups
+            .into_iter()
+            .map(|g| s.spawn(|| g.into_iter().map(|(k, m)| (k, f(m.as_mut()))).collect::<Vec<_>>()))
+            .collect();
+        for h in handles {
+            for (k, r) in h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)) {
+                out[k] = Some(r);
+            }
+        }
+    });
+    out.into_iter().map(|r| r.unwrap_or_else(|| Err(Error::backend("a reward module was not run")))).collect()
+}
+
 impl RewardHook for HybridReward {
     fn is_extrinsic(&self) -> bool {
         self.root.is_none()
@@ -195,13 +248,17 @@ impl RewardHook for HybridReward {
     }
 
     fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput> {
-        let mut parts = Vec::with_capacity(self.modules.len());
-        let mut components = Vec::with_capacity(self.modules.len());
-        let (mut compute_s, mut update_s) = (0.0, 0.0);
-        for m in self.modules.iter_mut() {
+        let t = std::time::Instant::now();
+        let costs: Vec<f64> = self.cost.iter().map(|c| c.0).collect();
+        let scored = on_workers(&mut self.modules, &costs, self.threads, |m| {
             let t = std::time::Instant::now();
             let r = m.compute(rollout)?;
-            compute_s += t.elapsed().as_secs_f64();
+            Ok((r, t.elapsed().as_secs_f64()))
+        })?;
+        let mut parts = Vec::with_capacity(self.modules.len());
+        let mut components = Vec::with_capacity(self.modules.len());
+        for (k, (r, secs)) in scored.into_iter().enumerate() {
+            let m = &self.modules[k];
             if r.steps != rollout.num_steps || r.envs != rollout.num_envs {
                 return Err(Error::reward(
                     m.name(),
@@ -211,17 +268,36 @@ impl RewardHook for HybridReward {
             if !r.is_finite() {
                 return Err(Error::NonFinite(format!("reward {}", m.name())));
             }
-            let t = std::time::Instant::now();
-            let update = m.update(rollout)?;
-            update_s += t.elapsed().as_secs_f64();
-            components.push(ComponentStats { name: m.name().to_string(), mean: r.mean(), std: r.std(), update });
+            self.cost[k].0 = secs;
+            components.push(ComponentStats { name: m.name().to_string(), mean: r.mean(), std: r.std() });
             parts.push(r);
         }
         let fused = match &self.root {
             None => RewardMatrix::zeros(rollout.num_steps, rollout.num_envs),
             Some(node) => Self::eval(node, &parts, rollout.t0)?,
         };
-        Ok(HookOutput { fused, components, compute_s, update_s })
+        Ok(HookOutput { fused, components, compute_s: t.elapsed().as_secs_f64() })
+    }
+
+    fn update(&mut self, rollout: &Rollout) -> Result<Vec<(String, UpdateStats)>> {
+        let costs: Vec<f64> = self.cost.iter().map(|c| c.1).collect();
+        let trained = on_workers(&mut self.modules, &costs, self.threads.saturating_sub(1), |m| {
+            let t = std::time::Instant::now();
+            let s = m.update(rollout)?;
+            Ok((m.name().to_string(), s, t.elapsed().as_secs_f64()))
+        })?;
+        Ok(trained
+            .into_iter()
+            .enumerate()
+            .map(|(k, (name, s, secs))| {
+                self.cost[k].1 = secs;
+                (name, s)
+            })
+            .collect())
+    }
+
+    fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
     }
 
     fn save(&self, dir: &Path) -> Result<()> {

@@ -6,7 +6,8 @@
 //! - [`VecEnv`] (a batch of environments with auto-reset),
 //! - the link-time [`registry`] through `inventory`,
 //! - the [`spec`] language (`C(N,R,I)`, `S(0.7*N, 0.3*R)`, `HIRE-C3`),
-//! - the shared normalisers ([`norm`]) and the [`hybrid`] reward that puts a spec together.
+//! - the shared normalisers ([`norm`]) and the [`hybrid`] reward that puts a spec together,
+//! - [`RunRequest`], one `hire run` as data: its argv, its directory, its summary.
 //!
 //! No tensor framework appears here: rewards see compact rollouts (u8 images) and return plain
 //! `T x N` matrices, so a reward may be written with candle, with plain Rust, or with anything else.
@@ -25,6 +26,7 @@ pub mod norm;
 pub mod registry;
 pub mod reward;
 pub mod rollout;
+pub mod run;
 pub mod space;
 pub mod spec;
 
@@ -35,6 +37,7 @@ pub use hybrid::{HybridReward, RewardHook};
 pub use layout::{env_dir_name, run_dir, spec_run_dir};
 pub use reward::{Device, IntrinsicReward, RewardContext, RewardEntry, UpdateStats};
 pub use rollout::{RewardMatrix, Rollout, Transition};
+pub use run::RunRequest;
 pub use space::{ActionSpace, ObsData, ObsDtype, ObsRef, ObsSpace};
 pub use spec::Spec;
 

@@ -8,7 +8,7 @@ use candle_core::{Device, Module, Result as CResult, Tensor, Var};
 use candle_nn::VarMap;
 use rand::RngCore;
 
-use crate::HireResultExt;
+use crate::backend::HireResultExt;
 use crate::init::{self, Init};
 use hire_core::{Error, Result};
 

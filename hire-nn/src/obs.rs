@@ -2,7 +2,7 @@
 
 use candle_core::{Device, Tensor};
 
-use crate::HireResultExt;
+use crate::backend::HireResultExt;
 use hire_core::{Error, ObsRef, ObsSpace, Result};
 
 /// A batch of `batch` observations as an f32 tensor `(batch, *space.shape)` (NHWC for images),

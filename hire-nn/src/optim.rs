@@ -12,7 +12,7 @@ use candle_core::backprop::GradStore;
 use candle_core::{CpuStorage, DType, InplaceOp1, InplaceOp2, InplaceOp3, Layout, Tensor, Var};
 use candle_nn::VarMap;
 
-use crate::HireResultExt;
+use crate::backend::HireResultExt;
 use hire_core::{Error, Result};
 
 /// Every variable of `varmap`, sorted by name. `VarMap` is a `HashMap`, so its own order changes
@@ -92,6 +92,21 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Res
         }
     }
     Ok(norm)
+}
+
+/// Add the gradients of `vars` in `from` to those in `into` (gradient accumulation over
+/// micro-batches: the sum of the parts' gradients is the gradient of the summed loss).
+pub fn accumulate_grads(into: &mut GradStore, from: &GradStore, vars: &[Var]) -> Result<()> {
+    for v in vars {
+        let t = v.as_tensor();
+        let Some(g) = from.get(t) else { continue };
+        let sum = match into.get(t) {
+            Some(a) => (a + g).hire()?,
+            None => g.clone(),
+        };
+        into.insert(t, sum);
+    }
+    Ok(())
 }
 
 /// Adam hyper-parameters.
@@ -245,11 +260,17 @@ impl Adam {
         max_grad_norm: Option<f64>,
     ) -> Result<f32> {
         let mut grads = crate::tape::backward(loss, tapes).hire()?;
+        self.clip_and_step(&mut grads, max_grad_norm)
+    }
+
+    /// Clip the global norm of `grads` to `max_grad_norm` (if given) and step. Returns the norm
+    /// before clipping.
+    pub fn clip_and_step(&mut self, grads: &mut GradStore, max_grad_norm: Option<f64>) -> Result<f32> {
         let norm = match max_grad_norm {
-            Some(max) => clip_grad_norm(&mut grads, &self.vars, max)?,
-            None => grad_norm(&grads, &self.vars)?,
+            Some(max) => clip_grad_norm(grads, &self.vars, max)?,
+            None => grad_norm(grads, &self.vars)?,
         };
-        self.step(&grads)?;
+        self.step(grads)?;
         Ok(norm)
     }
 
@@ -296,14 +317,14 @@ impl Adam {
         let dev = self.vars.first().map(|v| v.device().clone()).unwrap_or(candle_core::Device::Cpu);
         map.insert("steps".into(), Tensor::new(&[self.steps as f64], &dev).hire()?);
         candle_core::safetensors::save(&map, path)
-            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::candle_error(e))))
+            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::backend::candle_error(e))))
     }
 
     /// Restore what [`save`](Self::save) wrote (same variable names and shapes).
     pub fn load(&mut self, path: &Path) -> Result<()> {
         let dev = self.vars.first().map(|v| v.device().clone()).unwrap_or(candle_core::Device::Cpu);
         let map = candle_core::safetensors::load(path, &dev)
-            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::candle_error(e))))?;
+            .map_err(|e| Error::Backend(format!("{}: {}", path.display(), crate::backend::candle_error(e))))?;
         let get = |k: &str| {
             map.get(k).ok_or_else(|| Error::Invalid(format!("{}: optimiser state lacks `{k}`", path.display())))
         };

@@ -45,6 +45,84 @@ impl Mixing {
     }
 }
 
+/// The policy encoder (`PpoConfig::network`): chosen from the observation space, or named.
+///
+/// In TOML and JSON a string: `auto` or an encoder name ([`EncoderKind::name`]: `minigrid`,
+/// `espeholt`, `mnih`, `impala`, `nature`, `mlp`), in any case; written back in lower case. Any
+/// other string is a one-line error naming the valid values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Network {
+    /// [`EncoderKind::for_policy`] of the env's observation space.
+    #[default]
+    Auto,
+    /// This encoder, whatever the space.
+    Encoder(EncoderKind),
+}
+
+impl Network {
+    /// The name used in configs (`auto`, `minigrid`, `espeholt`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Network::Auto => "auto",
+            Network::Encoder(k) => k.name(),
+        }
+    }
+
+    /// The encoder for an observation space.
+    pub fn resolve(self, space: &hire_core::ObsSpace) -> EncoderKind {
+        match self {
+            Network::Auto => EncoderKind::for_policy(space),
+            Network::Encoder(k) => k,
+        }
+    }
+
+    /// `auto` or an encoder name, ignoring case; the error message names the valid values.
+    fn parse(s: &str) -> std::result::Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Network::Auto);
+        }
+        match EncoderKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s)) {
+            Some(k) => Ok(Network::Encoder(k)),
+            None => Err(format!(
+                "`network` must be `auto` or an encoder name ({}), got `{s}`",
+                EncoderKind::ALL.map(|k| k.name()).join(", ")
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Network {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for Network {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Network::parse(s).map_err(Error::Config)
+    }
+}
+
+impl From<EncoderKind> for Network {
+    fn from(k: EncoderKind) -> Self {
+        Network::Encoder(k)
+    }
+}
+
+impl Serialize for Network {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for Network {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Network::parse(&s).map_err(serde::de::Error::custom)
+    }
+}
+
 /// Training phase, recorded in every metrics line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -88,6 +166,11 @@ pub struct PpoConfig {
     pub gae_lambda: f64,
     /// Samples per minibatch (the paper's "batch size"); a rollout is `num_envs * num_steps`.
     pub minibatch_size: usize,
+    /// Rows per forward and backward pass within a minibatch (0 = the whole minibatch). The
+    /// parts' gradients are summed before the minibatch's one clip and Adam step, so the update
+    /// is the same up to rounding while only one part's activations are held: bounded memory
+    /// for frames.
+    pub micro_batch_size: usize,
     pub update_epochs: usize,
     /// Normalise advantages per minibatch.
     pub norm_adv: bool,
@@ -122,14 +205,16 @@ pub struct PpoConfig {
     pub bootstrap_truncated: bool,
     /// Policy encoder: `auto` (from the obs space) or an encoder name (`espeholt` for the peer
     /// comparison, `minigrid`, `impala`, `nature`, `mnih`, `mlp`).
-    pub network: String,
+    pub network: Network,
     /// Encoder output size (0 = the network's own).
     pub latent: usize,
     /// Observation multiplier; 0 = auto (1/255 when the space's high is 255, else 1).
     pub obs_scale: f64,
     /// Random-action warm-up steps per env for observation normalisers (0 = `20 * num_steps`).
     pub warmup_steps: usize,
-    /// Compute threads (applied by the binary via [`crate::set_threads`]).
+    /// Worker threads (0 = one per core the OS gives the process). With more than one, the reward
+    /// modules' training runs beside the PPO update and their scoring is spread over the threads;
+    /// each GEMM stays on one thread ([`crate::set_threads`]). Results do not depend on it.
     pub threads: usize,
     /// Write a checkpoint every this many updates (0 = only at the end).
     pub checkpoint_every: u64,
@@ -164,6 +249,7 @@ impl PpoConfig {
             gamma: 0.99,
             gae_lambda: 0.95,
             minibatch_size: 1024,
+            micro_batch_size: 0,
             update_epochs: 4,
             norm_adv: true,
             clip_coef: 0.1,
@@ -184,11 +270,11 @@ impl PpoConfig {
             c_ext: 2.0,
             c_int: 1.0,
             bootstrap_truncated: true,
-            network: "auto".into(),
+            network: Network::Auto,
             latent: 0,
             obs_scale: 0.0,
             warmup_steps: 0,
-            threads: 1,
+            threads: 0,
             checkpoint_every: 0,
             seed: 0,
         }
@@ -204,6 +290,8 @@ impl PpoConfig {
             lr: 5e-4,
             gamma: 0.999,
             minibatch_size: 2048,
+            // IMPALA on 2048 frames of 64x64x3 holds gigabytes of activations at once.
+            micro_batch_size: 256,
             update_epochs: 3,
             clip_coef: 0.2,
             vf_clip: 0.2,
@@ -293,23 +381,21 @@ impl PpoConfig {
     }
 
     /// The policy encoder for an obs space (`network`, or the space's default when `auto`).
-    pub fn encoder_kind(&self, space: &hire_core::ObsSpace) -> Result<EncoderKind> {
-        if self.network.eq_ignore_ascii_case("auto") {
-            Ok(EncoderKind::for_policy(space))
-        } else {
-            EncoderKind::from_name(&self.network).map_err(|_| {
-                Error::Config(format!(
-                    "`network` must be `auto` or one of {}, got `{}`",
-                    EncoderKind::ALL.map(|k| k.name()).join(", "),
-                    self.network
-                ))
-            })
-        }
+    pub fn encoder_kind(&self, space: &hire_core::ObsSpace) -> EncoderKind {
+        self.network.resolve(space)
     }
 
     /// Samples per rollout.
     pub fn batch_size(&self) -> usize {
         self.num_envs * self.num_steps
+    }
+
+    /// Worker threads actually used (`threads`, or the available cores for 0).
+    pub fn resolved_threads(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
     }
 
     /// Warm-up steps per env actually used.
@@ -332,7 +418,6 @@ impl PpoConfig {
             ("num_steps", self.num_steps),
             ("minibatch_size", self.minibatch_size),
             ("update_epochs", self.update_epochs),
-            ("threads", self.threads),
         ];
         for (f, v) in pos_usize {
             if v == 0 {
@@ -396,13 +481,6 @@ impl PpoConfig {
         }
         if !self.ext_scale.is_finite() {
             return bad("ext_scale", "finite", self.ext_scale);
-        }
-        if !self.network.eq_ignore_ascii_case("auto") && EncoderKind::from_name(&self.network).is_err() {
-            return bad(
-                "network",
-                "`auto` or an encoder name (minigrid, espeholt, mnih, impala, nature, mlp)",
-                &self.network,
-            );
         }
         Ok(())
     }

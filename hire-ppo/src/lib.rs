@@ -40,11 +40,12 @@ pub mod gae;
 pub mod loss;
 pub mod metrics;
 pub mod policy;
+mod record;
 pub mod rng;
 pub mod tensorboard;
 pub mod trainer;
 
-pub use config::{Mixing, Phase, PpoConfig, RewardMode};
+pub use config::{Mixing, Network, Phase, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use policy::{Policy, load_policy};

@@ -82,7 +82,7 @@ impl Policy {
         } else {
             1.0
         };
-        let kind = cfg.encoder_kind(obs_space)?;
+        let kind = cfg.encoder_kind(obs_space);
         let device = hire_nn::device(hire_core::Device::Cpu)?;
         let model = dir.join("model.safetensors");
         let bad_model =

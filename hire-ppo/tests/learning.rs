@@ -56,7 +56,7 @@ fn small(seed: u64, network: &str, latent: usize) -> PpoConfig {
         lr: 1e-3,
         anneal_lr: false,
         mode: RewardMode::Extrinsic,
-        network: network.into(),
+        network: network.parse().unwrap(),
         latent,
         seed,
         ..PpoConfig::minigrid()

@@ -97,3 +97,38 @@ fn mismatched_env_count_is_a_config_error() {
     let e = Trainer::new(cfg(0), env, Box::new(common::CountHook::default())).unwrap_err().to_string();
     assert!(e.contains("num_envs"), "{e}");
 }
+
+/// Micro-batches (`micro_batch_size` rows per pass, gradients summed) give the minibatch's update
+/// up to rounding: the same losses and, after an update, the same weights.
+#[test]
+fn micro_batches_give_the_whole_minibatch_update() {
+    let make = |micro: usize| {
+        let c = PpoConfig { micro_batch_size: micro, ..cfg(7) };
+        let env = common::env("DoorKey-5x5", 4);
+        Trainer::new(c, env, Box::new(common::CountHook::default())).unwrap()
+    };
+    let (mut whole, mut parts, mut uneven) = (make(0), make(8), make(12));
+    let (a, b, c) = (whole.update().unwrap(), parts.update().unwrap(), uneven.update().unwrap());
+    for (x, what) in [(&b, "8-row parts"), (&c, "12-row parts")] {
+        for (u, v) in [
+            (a.policy_loss, x.policy_loss),
+            (a.value_loss, x.value_loss),
+            (a.entropy, x.entropy),
+            (a.approx_kl, x.approx_kl),
+            (a.grad_norm, x.grad_norm),
+        ] {
+            assert!((u - v).abs() <= 1e-5 * u.abs().max(1e-3), "{what}: {u} vs {v}");
+        }
+    }
+    let weights = |t: &Trainer| -> Vec<f32> {
+        hire_nn::optim::sorted_vars(&t.agent().varmap)
+            .iter()
+            .flat_map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect()
+    };
+    let (wa, wb) = (weights(&whole), weights(&parts));
+    let moved = wa.iter().zip(&weights(&make(0))).filter(|(x, y)| x != y).count();
+    assert!(moved > wa.len() / 2, "the update moved only {moved} of {} weights", wa.len());
+    let worst = wa.iter().zip(&wb).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    assert!(worst <= 1e-5, "largest weight difference {worst}");
+}

@@ -21,9 +21,10 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::Result;
+use crate::options::ReportOptions;
 use crate::output::{Table, Writer, slug};
 use crate::plot::{self, BandChart, BandSeries};
-use crate::report::{Category, EnvData, ReportOptions, RunSummary};
+use crate::runs::{Category, EnvData, RunSummary};
 use crate::stats::{ScoreMatrix, stratified_bootstrap};
 use plotters::style::RGBColor;
 

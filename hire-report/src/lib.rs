@@ -17,9 +17,10 @@
 //! - `hire sweep`: [`sweep::expand`]`(specs, &envs, `[`sweep::parse_seeds`]`(s)?)`, then either
 //!   [`run_local`] with [`LocalOptions`] (`hire_bin` = `std::env::current_exe()`) or
 //!   [`write_slurm`] with [`SlurmOptions`] and, for `--submit`, [`submit`]`(&job.script)`.
-//!   Each run is `hire run SPEC --env ENV --seed S --out OUT --threads T` plus
-//!   `--resume RUN_DIR` (a checkpoint exists) or `--force` (a directory without checkpoint or
-//!   summary exists), plus the extra arguments (`--steps N`, ...): [`sweep::run_args`].
+//!   Each run is its [`PlannedRun::request`] (a [`hire_core::RunRequest`]) with `--threads T`
+//!   plus `--resume RUN_DIR` (a checkpoint exists) or `--force` (a directory without checkpoint
+//!   or summary exists), as [`hire_core::RunRequest::to_args`] writes it, plus the extra
+//!   arguments (`--steps N`, ...): [`sweep::run_args`].
 //! - `hire run` writes its `summary.json` with [`RunSummary::write`].
 //! - `hire report DIR --out R`: [`write_report`]; `hire report --scores F --out R.json`:
 //!   [`score_report`] with [`scores::parse_reps`] / [`scores::parse_taus`]
@@ -33,9 +34,11 @@
 
 pub mod curves;
 mod fsutil;
+mod options;
 mod output;
 mod plot;
 pub mod report;
+mod runs;
 pub mod scores;
 pub mod stats;
 pub mod sweep;

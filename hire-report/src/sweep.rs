@@ -1,8 +1,10 @@
 //! `hire sweep`: a study as a list of `hire run` invocations, executed locally or by Slurm.
 //!
-//! A run is `(spec, env, seed)`; its directory is `OUT/<env dir>/<spec dir name>/seed<S>/`, as
-//! [`hire_core::layout::run_dir`] names it for `hire run --out OUT` too (`MiniGrid-Empty-5x5-v0`
-//! runs live in `OUT/Empty-5x5/...`), and it is done when `summary.json` exists there. The
+//! A run is `(spec, env, seed)`; its command line is that of its [`RunRequest`]
+//! ([`PlannedRun::request`], [`RunRequest::to_args`]), never assembled here by hand, and its
+//! directory is `OUT/<env dir>/<spec dir name>/seed<S>/`, as [`hire_core::layout::run_dir`] names
+//! it for `hire run --out OUT` too (`MiniGrid-Empty-5x5-v0` runs live in `OUT/Empty-5x5/...`);
+//! it is done when `summary.json` exists there. The
 //! manifest (`OUT/manifest.json`, rewritten atomically on every change) lists every run with its
 //! state, attempts and wall time. hire does not distribute work itself: locally it runs K child
 //! processes; on a cluster it writes an sbatch job array and lets the scheduler distribute.
@@ -14,8 +16,9 @@ use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use hire_core::registry;
+use hire_core::run::SUMMARY_FILE;
 use hire_core::spec::{Spec, candidates, paper_rewards, parse_family};
+use hire_core::{RunRequest, registry};
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::write_atomic;
@@ -44,7 +47,13 @@ impl PlannedRun {
 
     /// Whether the run finished (its summary.json exists) under `out`.
     pub fn is_done(&self, out: &Path) -> bool {
-        self.run_dir(out).join("summary.json").is_file()
+        self.run_dir(out).join(SUMMARY_FILE).is_file()
+    }
+
+    /// The `hire run` request of this run under `out`, every other flag left out: the sweep adds
+    /// its threads and `--resume` / `--force`, and its directory is [`PlannedRun::run_dir`].
+    pub fn request(&self, out: &Path) -> RunRequest {
+        RunRequest { out: out.to_path_buf(), ..RunRequest::new(&self.spec, &self.env, self.seed) }
     }
 }
 
@@ -281,7 +290,7 @@ impl Manifest {
     /// write the shared manifest themselves).
     pub fn refresh(&mut self) {
         for r in &mut self.runs {
-            if r.out_dir.join("summary.json").is_file() {
+            if r.out_dir.join(SUMMARY_FILE).is_file() {
                 r.state = RunState::Done;
                 r.error = None;
             }
@@ -331,30 +340,20 @@ pub fn threads_per_run(jobs: usize) -> usize {
     (cores / jobs.max(1)).max(1)
 }
 
-/// The `hire run` arguments of one run: `run SPEC --env ENV --seed S --out OUT --threads T`,
-/// then `--resume RUN_DIR` when the run left a checkpoint, or `--force` when it left a directory
+/// The `hire run` arguments of one run: its [`PlannedRun::request`] with `--threads T`, and
+/// `--resume RUN_DIR` when the run left a checkpoint or `--force` when it left a directory
 /// without one (an attempt that died before its first checkpoint; `hire run` refuses an existing
-/// directory otherwise), then `extra`.
+/// directory otherwise), as [`RunRequest::to_args`] writes it; then `extra`, verbatim.
 pub fn run_args(run: &PlannedRun, out: &Path, threads: usize, extra: &[String]) -> Vec<String> {
     let dir = run.run_dir(out);
-    let mut args = vec![
-        "run".to_string(),
-        run.spec.clone(),
-        "--env".into(),
-        run.env.clone(),
-        "--seed".into(),
-        run.seed.to_string(),
-        "--out".into(),
-        out.display().to_string(),
-        "--threads".into(),
-        threads.to_string(),
-    ];
+    let mut req = run.request(out);
+    req.threads = Some(threads);
     if has_checkpoint(&dir) {
-        args.push("--resume".into());
-        args.push(dir.display().to_string());
+        req.resume = Some(dir);
     } else if dir.exists() {
-        args.push("--force".into());
+        req.force = true;
     }
+    let mut args = req.to_args();
     args.extend(extra.iter().cloned());
     args
 }
@@ -471,7 +470,7 @@ fn execute(run: &PlannedRun, opts: &LocalOptions, threads: usize) -> std::result
         .stderr(log2)
         .status()
         .map_err(|e| format!("cannot start {}: {e}", opts.hire_bin.display()))?;
-    let summary = run.run_dir(out).join("summary.json");
+    let summary = run.run_dir(out).join(SUMMARY_FILE);
     if status.success() && summary.is_file() {
         return Ok(());
     }
@@ -528,7 +527,8 @@ impl Default for SlurmOptions {
 pub struct SlurmJob {
     /// The sbatch script (`OUT/sweep.sbatch`).
     pub script: PathBuf,
-    /// The task list (`OUT/sweep-tasks.tsv`): line i+1 is array task i, `spec\tenv\tseed\trun_dir`.
+    /// The task list (`OUT/sweep-tasks.tsv`): line i+1 is array task i, `spec\tenv\tseed\trun_dir`
+    /// and then, one per column, the words of its request's [`RunRequest::to_args`].
     pub tasks: PathBuf,
     pub manifest: PathBuf,
     /// Array tasks written (runs not yet done).
@@ -564,8 +564,9 @@ pub fn sbatch_script(opts: &SlurmOptions, out: &Path, tasks: &Path, n: usize) ->
     let mut s = String::new();
     s.push_str("#!/bin/bash\n");
     s.push_str("# Written by `hire sweep --slurm`: one array task per run of the sweep.\n");
-    s.push_str("# Task i runs line i+1 of the task list (spec, env, seed, run dir, tab-separated):\n");
-    s.push_str("# it skips a run whose summary.json exists and resumes one that left a checkpoint.\n");
+    s.push_str("# Task i runs line i+1 of the task list (tab-separated: spec, env, seed, run dir, then the\n");
+    s.push_str("# `hire` arguments of the run): it skips a run whose summary.json exists, adds the node's\n");
+    s.push_str("# thread count and resumes a run that left a checkpoint.\n");
     s.push_str(&format!("#SBATCH --job-name={}\n", opts.job_name));
     let array = match opts.max_parallel {
         Some(m) if m > 0 => format!("0-{}%{m}", n - 1),
@@ -587,15 +588,16 @@ pub fn sbatch_script(opts: &SlurmOptions, out: &Path, tasks: &Path, n: usize) ->
     s.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
     s.push_str("set -euo pipefail\n");
     s.push_str(&format!("HIRE_BIN={}\n", shell_quote(&opts.hire_bin.display().to_string())));
-    s.push_str(&format!("OUT={}\n", shell_quote(&out.display().to_string())));
     s.push_str(&format!("TASKS={}\n", shell_quote(&tasks.display().to_string())));
     s.push_str(": \"${SLURM_ARRAY_TASK_ID:?submit this script with sbatch: no array task id}\"\n");
     s.push_str("LINE=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" \"$TASKS\")\n");
     s.push_str("if [ -z \"$LINE\" ]; then echo \"no task $SLURM_ARRAY_TASK_ID in $TASKS\" >&2; exit 2; fi\n");
-    s.push_str("IFS=$'\\t' read -r SPEC ENV SEED RUN_DIR <<< \"$LINE\"\n");
+    s.push_str("IFS=$'\\t' read -r -a COLS <<< \"$LINE\"\n");
+    s.push_str("if [ \"${#COLS[@]}\" -lt 6 ]; then echo \"task $SLURM_ARRAY_TASK_ID: malformed line in $TASKS\" >&2; exit 2; fi\n");
+    s.push_str("RUN_DIR=\"${COLS[3]}\"\n");
     s.push_str("if [ -f \"$RUN_DIR/summary.json\" ]; then echo \"skip: $RUN_DIR/summary.json exists\"; exit 0; fi\n");
     s.push_str(&format!(
-        "ARGS=(run \"$SPEC\" --env \"$ENV\" --seed \"$SEED\" --out \"$OUT\" --threads \"${{SLURM_CPUS_PER_TASK:-{}}}\")\n",
+        "ARGS=(\"${{COLS[@]:4}}\" --threads \"${{SLURM_CPUS_PER_TASK:-{}}}\")\n",
         opts.cpus_per_task.max(1)
     ));
     s.push_str("if [ -n \"$(ls -A \"$RUN_DIR/checkpoints\" 2>/dev/null)\" ]; then\n");
@@ -632,12 +634,7 @@ pub fn write_slurm(plan: &[PlannedRun], opts: &SlurmOptions) -> Result<SlurmJob>
         if entry.state == RunState::Done {
             continue;
         }
-        for (what, v) in [("spec", &run.spec), ("env", &run.env)] {
-            if v.contains(['\t', '\n']) {
-                return Err(Error::Invalid(format!("{what} `{v}` contains a tab or newline")));
-            }
-        }
-        lines.push_str(&format!("{}\t{}\t{}\t{}\n", run.spec, run.env, run.seed, entry.out_dir.display()));
+        lines.push_str(&task_line(run, &out, &entry.out_dir)?);
         entry.slurm_task = Some(n);
         n += 1;
     }
@@ -658,6 +655,17 @@ pub fn write_slurm(plan: &[PlannedRun], opts: &SlurmOptions) -> Result<SlurmJob>
     let manifest_path = Manifest::path(&out);
     manifest.save(&manifest_path)?;
     Ok(SlurmJob { script, tasks, manifest: manifest_path, array_len: n, skipped })
+}
+
+/// One line of the Slurm task list (see [`SlurmJob::tasks`]). The node's thread count and
+/// `--resume` / `--force` are left to the script: they are known only when the task starts.
+fn task_line(run: &PlannedRun, out: &Path, run_dir: &Path) -> Result<String> {
+    let mut cols = vec![run.spec.clone(), run.env.clone(), run.seed.to_string(), run_dir.display().to_string()];
+    cols.extend(run.request(out).to_args());
+    if let Some(bad) = cols.iter().find(|c| c.contains(['\t', '\n'])) {
+        return Err(Error::Invalid(format!("`{bad}` contains a tab or newline (it goes into the Slurm task list)")));
+    }
+    Ok(cols.join("\t") + "\n")
 }
 
 /// `sbatch --parsable SCRIPT`; returns the job id and records it in the manifest next to the

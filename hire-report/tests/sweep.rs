@@ -429,3 +429,87 @@ fn a_finished_sweep_is_found_and_resubmitting_skips_every_run() {
     let slurm = SlurmOptions { out_dir: out.clone(), hire_bin: "hire".into(), ..SlurmOptions::default() };
     assert!(write_slurm(&plan, &slurm).unwrap_err().to_string().contains("nothing to submit"));
 }
+
+/// Env ids in the three forms a user types: full MiniGrid ids, bare ones, bridged ones.
+const ID_FORMS: [&str; 5] =
+    ["MiniGrid-DoorKey-8x8-v0", "DoorKey-8x8", "procgen:maze", "ale:Phoenix", "gym:CartPole-v1"];
+
+#[test]
+fn every_command_line_is_the_planned_requests_argv() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("S");
+    let plan = expand("extrinsic;S(0.7*N,0.3*R)", &envs(&ID_FORMS), 0..2).unwrap();
+    let extra: Vec<String> = vec!["--set".into(), "re3.k=3".into()];
+    for r in &plan {
+        let req = r.request(&out);
+        assert_eq!((req.spec.as_str(), req.env.as_str(), req.seed), (r.spec.as_str(), r.env.as_str(), r.seed));
+        // One directory and one summary location, whichever side asks.
+        assert_eq!(req.run_dir().unwrap(), r.run_dir(&out), "{}", r.env);
+        assert_eq!(req.summary_path().unwrap(), r.run_dir(&out).join("summary.json"));
+        // A fresh run: the request with the sweep's threads, then the extra arguments.
+        let mut want = hire_core::RunRequest { threads: Some(2), ..req.clone() }.to_args();
+        want.extend(extra.iter().cloned());
+        assert_eq!(run_args(r, &out, 2, &extra), want);
+    }
+    // A run that left a checkpoint resumes from the request's directory; one without, --force.
+    let ck = plan[1].run_dir(&out).join("checkpoints");
+    std::fs::create_dir_all(&ck).unwrap();
+    std::fs::write(ck.join("state.json"), "{}").unwrap();
+    let resume = hire_core::RunRequest {
+        threads: Some(1),
+        resume: Some(plan[1].request(&out).run_dir().unwrap()),
+        ..plan[1].request(&out)
+    };
+    assert_eq!(run_args(&plan[1], &out, 1, &[]), resume.to_args());
+    std::fs::create_dir_all(plan[2].run_dir(&out)).unwrap();
+    let force = hire_core::RunRequest { threads: Some(1), force: true, ..plan[2].request(&out) };
+    assert_eq!(run_args(&plan[2], &out, 1, &[]), force.to_args());
+    // The Slurm task list holds the same argv after its four columns (threads, --resume and
+    // --force come from the script when the task starts).
+    let opts = SlurmOptions { out_dir: out.clone(), hire_bin: "hire".into(), ..SlurmOptions::default() };
+    let job = write_slurm(&plan, &opts).unwrap();
+    let tasks = std::fs::read_to_string(&job.tasks).unwrap();
+    assert_eq!(tasks.lines().count(), plan.len());
+    for (line, r) in tasks.lines().zip(&plan) {
+        let cols: Vec<&str> = line.split('\t').collect();
+        assert_eq!(cols[4..], r.request(&out).to_args(), "{line}");
+    }
+    // A tab cannot go into the task list: one clear error.
+    let tabbed = expand("extrinsic", &envs(&["A"]), 0..1).unwrap();
+    let bad = SlurmOptions { out_dir: tmp.path().join("a\tb"), ..opts };
+    assert!(write_slurm(&tabbed, &bad).unwrap_err().to_string().contains("tab or newline"));
+}
+
+/// A stand-in for `hire` that must not be called.
+fn never_called(dir: &Path) -> PathBuf {
+    let path = dir.join("never");
+    std::fs::write(&path, "#!/bin/bash\necho \"$*\" >> \"$(dirname \"$0\")/calls.log\"\nexit 7\n").unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+#[test]
+fn runs_finished_where_their_requests_say_are_skipped_for_every_id_form() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("S");
+    let plan = expand("extrinsic;C(N,R)", &envs(&ID_FORMS), 0..2).unwrap();
+    for r in &plan {
+        let summary = r.request(&out).summary_path().unwrap();
+        std::fs::create_dir_all(summary.parent().unwrap()).unwrap();
+        std::fs::write(&summary, "{}").unwrap();
+        assert!(r.request(&out).is_done() && r.is_done(&out));
+    }
+    let opts = LocalOptions {
+        hire_bin: never_called(tmp.path()),
+        jobs: 2,
+        threads_per_run: Some(1),
+        extra_args: vec![],
+        out_dir: out.clone(),
+        progress: false,
+    };
+    let o = run_local(&plan, &opts).unwrap();
+    assert_eq!((o.total, o.skipped, o.done, o.failed), (plan.len(), plan.len(), 0, 0));
+    assert!(!tmp.path().join("calls.log").exists(), "a finished run was started again");
+    let slurm = SlurmOptions { out_dir: out.clone(), hire_bin: "hire".into(), ..SlurmOptions::default() };
+    assert!(write_slurm(&plan, &slurm).unwrap_err().to_string().contains("nothing to submit"));
+}

@@ -8,9 +8,8 @@ use candle_core::{Device, Tensor};
 use hire_core::norm::{ObsNorm, RunningMeanStd};
 use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result, Rollout};
 use hire_nn::{EncoderKind, HireResultExt, Init};
+use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -190,59 +189,25 @@ pub fn update_seed(seed: u64, u: u64) -> u64 {
     seed ^ u.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
-/// Shared training settings (RLeXplore's: learning rate, batch size, epochs, update proportion).
-#[derive(Debug, Clone, Copy)]
-pub struct TrainSettings {
-    pub lr: f64,
-    pub batch_size: usize,
-    pub epochs: usize,
-    pub update_proportion: f32,
-}
-
-impl TrainSettings {
-    /// Check the values, naming the bad field.
-    pub fn validate(&self) -> Result<()> {
-        check(self.lr.is_finite() && self.lr > 0.0, "lr", "must be a positive number")?;
-        check(self.batch_size > 0, "batch_size", "must be at least 1")?;
-        check(self.epochs > 0, "epochs", "must be at least 1")?;
-        check(
-            self.update_proportion.is_finite() && self.update_proportion > 0.0,
-            "update_proportion",
-            "must be in (0, 1] (values above 1 act as 1)",
-        )
-    }
-
-    /// One epoch of shuffled mini-batches over `n` samples, the last partial batch kept, each with
-    /// its Bernoulli(update_proportion) mask.
-    pub fn minibatches(&self, n: usize, rng: &mut StdRng) -> Vec<(Vec<u32>, Vec<f32>)> {
-        let mut perm: Vec<u32> = (0..n as u32).collect();
-        perm.shuffle(rng);
-        let p = self.update_proportion;
-        perm.chunks(self.batch_size)
-            .map(|c| {
-                let mask = c.iter().map(|_| if p >= 1.0 || rng.random::<f32>() < p { 1.0 } else { 0.0 }).collect();
-                (c.to_vec(), mask)
-            })
-            .collect()
-    }
-}
-
 /// `Err(Config)` naming `field` unless `ok`.
 pub fn check(ok: bool, field: &str, what: &str) -> Result<()> {
     if ok { Ok(()) } else { Err(Error::Config(format!("{field}: {what}"))) }
 }
 
-/// Validate the kernel constants shared by NGU and PseudoCounts.
-pub fn check_kernel(k: usize, xi: f32, eps: f32, c: f32, sm: f32) -> Result<()> {
-    check(k > 0, "k", "must be at least 1")?;
-    check(xi.is_finite() && xi >= 0.0, "kernel_cluster_distance", "must be >= 0")?;
-    check(eps.is_finite() && eps > 0.0, "kernel_epsilon", "must be > 0")?;
-    check(c.is_finite() && c > 0.0, "c", "must be > 0")?;
-    check(sm.is_finite() && sm > 0.0, "sm", "must be > 0")
-}
-
-/// Parse a full config (defaults already merged by the caller) with a one-line error.
-pub fn parse_config<T: DeserializeOwned>(name: &str, cfg: &serde_json::Value) -> Result<T> {
+/// Parse a full config (defaults already merged by the caller) with a one-line error. Keys the
+/// defaults do not have are refused here, since the shared fields are flattened into each config
+/// (serde's `deny_unknown_fields` does not combine with `flatten`).
+pub fn parse_config<T: Serialize + DeserializeOwned + Default>(name: &str, cfg: &serde_json::Value) -> Result<T> {
+    if let (serde_json::Value::Object(given), Ok(serde_json::Value::Object(known))) =
+        (cfg, serde_json::to_value(T::default()))
+        && let Some(k) = given.keys().find(|k| !known.contains_key(*k))
+    {
+        let near = hire_core::registry::closest(k, known.keys().map(|s| s.as_str()), 3);
+        return Err(Error::Config(format!(
+            "reward `{name}`: unknown field `{k}`; did you mean {}?",
+            hire_core::registry::quote(&near)
+        )));
+    }
     serde_json::from_value(cfg.clone()).map_err(|e| Error::Config(format!("reward `{name}`: {e}")))
 }
 
@@ -331,7 +296,7 @@ mod tests {
 
     #[test]
     fn minibatches_cover_every_sample_once_and_mask_by_proportion() {
-        let s = TrainSettings { lr: 1e-3, batch_size: 256, epochs: 1, update_proportion: 1.0 };
+        let s = crate::adapter::Training { lr: 1e-3, batch_size: 256, epochs: 1, update_proportion: 1.0 };
         let mut r = rng(0);
         let b = s.minibatches(1000, &mut r);
         assert_eq!(b.len(), 4);
@@ -340,7 +305,7 @@ mod tests {
         all.sort();
         assert_eq!(all, (0..1000).collect::<Vec<_>>());
         assert!(b.iter().all(|x| x.1.iter().all(|&m| m == 1.0)));
-        let s = TrainSettings { update_proportion: 0.25, ..s };
+        let s = crate::adapter::Training { update_proportion: 0.25, ..s };
         let kept: f32 = s.minibatches(4000, &mut r).iter().flat_map(|x| x.1.clone()).sum();
         assert!((kept / 4000.0 - 0.25).abs() < 0.05, "{kept}");
     }

@@ -12,183 +12,86 @@
 
 use std::path::Path;
 
-use candle_core::Device;
-use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
-use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::HireResultExt;
+use hire_core::norm::{ObsNorm, RewardNorm};
+use hire_core::{Result, Rollout};
+use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
-use crate::common::*;
+use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
+use crate::common::check;
 use crate::ellipsoid::Ellipsoids;
-use crate::nets::InverseDynamics;
+use crate::inverse::InverseDynamics;
 
 /// E3B configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct E3bConfig {
-    pub obs_norm: ObsNorm,
-    pub rwd_norm: RewardNorm,
-    /// `null`: 512 with the MiniGrid encoder, 128 otherwise.
-    pub latent: Option<usize>,
-    pub encoder: EncoderChoice,
-    pub weight_init: WeightInit,
-    pub init_gain: f64,
+    #[serde(flatten)]
+    pub norms: Norms,
+    #[serde(flatten)]
+    pub net: Network,
     /// Ridge of the covariance, `C_0 = lambda I`.
     pub lambda: f32,
-    pub lr: f64,
-    pub batch_size: usize,
-    pub epochs: usize,
-    pub update_proportion: f32,
+    #[serde(flatten)]
+    pub train: Training,
 }
 
 impl Default for E3bConfig {
     fn default() -> Self {
-        Self {
-            obs_norm: ObsNorm::Rms,
-            rwd_norm: RewardNorm::Rms,
-            latent: None,
-            encoder: EncoderChoice::Auto,
-            weight_init: WeightInit::Orthogonal,
-            init_gain: std::f64::consts::SQRT_2,
-            lambda: 0.1,
-            lr: 1e-3,
-            batch_size: 256,
-            epochs: 1,
-            update_proportion: 1.0,
-        }
+        let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
+        Self { norms, net: Network::default(), lambda: 0.1, train: Training::default() }
     }
 }
 
-impl E3bConfig {
-    fn train(&self) -> TrainSettings {
-        TrainSettings {
-            lr: self.lr,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
-            update_proportion: self.update_proportion,
-        }
+impl ModuleConfig for E3bConfig {
+    fn shared(&self) -> Shared<'_> {
+        Shared::trained(self.norms, &self.net, &self.train)
     }
-
-    pub fn validate(&self) -> Result<()> {
-        check(self.lambda.is_finite() && self.lambda > 0.0, "lambda", "must be > 0")?;
-        check(self.latent != Some(0), "latent", "must be positive")?;
-        check(self.init_gain.is_finite() && self.init_gain > 0.0, "init_gain", "must be positive")?;
-        self.train().validate()
+    fn validate(&self) -> Result<()> {
+        check(self.lambda.is_finite() && self.lambda > 0.0, "lambda", "must be > 0")
     }
 }
 
-#[derive(Serialize, Deserialize)]
-struct State {
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
-    updates: u64,
+/// E3B's inverse-dynamics embedding and per-env ellipsoids.
+pub struct Elliptical {
+    pub net: InverseDynamics,
+    pub ell: Ellipsoids,
 }
 
 /// The E3B module.
-pub struct E3b {
-    cfg: E3bConfig,
-    space: ObsSpace,
-    envs: usize,
-    seed: u64,
-    updates: u64,
-    dev: Device,
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
-    net: InverseDynamics,
-    ell: Ellipsoids,
-}
+pub type E3b = Module<Elliptical>;
 
-impl E3b {
-    pub fn new(ctx: &RewardContext, cfg: E3bConfig) -> Result<Self> {
-        cfg.validate()?;
-        check(ctx.num_envs > 0, "num_envs", "must be at least 1")?;
-        let dev = hire_nn::device(ctx.device)?;
-        let kind = cfg.encoder.resolve(&ctx.obs_space);
-        let latent = latent_for(cfg.latent, kind, 128);
-        let init = cfg.weight_init.to_nn(cfg.init_gain);
-        let net = InverseDynamics::new(&ctx.obs_space, ctx.action_space.n, kind, latent, init, cfg.lr, ctx.seed, &dev)?;
-        Ok(Self {
-            obs_norm: ObsNormalizer::new(cfg.obs_norm, &ctx.obs_space),
-            scaler: RewardScaler::new(cfg.rwd_norm),
-            ell: Ellipsoids::new(ctx.num_envs, latent, cfg.lambda, &dev)?,
-            space: ctx.obs_space.clone(),
-            envs: ctx.num_envs,
-            seed: ctx.seed,
-            updates: 0,
-            dev,
-            net,
-            cfg,
-        })
+impl Formula for Elliptical {
+    type Config = E3bConfig;
+    type Prepared = (Vec<f32>, Vec<u32>);
+    const NAME: &'static str = "e3b";
+
+    fn build(s: &mut Setup<'_>, cfg: &E3bConfig) -> Result<Self> {
+        let net = InverseDynamics::new(s)?;
+        Ok(Self { net, ell: Ellipsoids::new(s.ctx.num_envs, s.latent, cfg.lambda, &s.dev)? })
     }
 
-    /// Raw bonuses of a rollout (updates the ellipsoids).
-    pub fn raw(&mut self, r: &Rollout) -> Result<Vec<f32>> {
-        check_rollout("e3b", r, self.envs, &self.space)?;
-        self.obs_norm.update(r.obs.as_ref());
-        let h = self.net.embed(&self.obs_norm.apply(r.obs.as_ref()))?;
-        self.ell.score(&h, &r.episode_start, r.num_steps)
-    }
-}
-
-impl IntrinsicReward for E3b {
-    fn name(&self) -> &str {
-        "e3b"
+    /// Updates the ellipsoids.
+    fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Self::Prepared>)> {
+        let h = self.net.embed(io, &io.normalise(r.obs.as_ref()))?;
+        Ok((self.ell.score(&h, &r.episode_start, r.num_steps)?, None))
     }
 
-    fn wants_obs_warmup(&self) -> bool {
-        self.obs_norm.is_rms()
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Self::Prepared> {
+        Ok(io.pairs(r))
     }
 
-    fn warmup(&mut self, obs: ObsRef<'_>, _count: usize) -> Result<()> {
-        self.obs_norm.update(obs);
-        Ok(())
+    fn loss(&self, io: &Io<'_>, p: &Self::Prepared, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
+        self.net.loss(io, p, &r.actions, b)
     }
 
-    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
-        let mut raw = self.raw(r)?;
-        self.scaler.scale(&mut raw);
-        RewardMatrix::from_vec(r.num_steps, r.num_envs, raw)
+    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.ell.save(dir)
     }
 
-    fn update(&mut self, r: &Rollout) -> Result<UpdateStats> {
-        check_rollout("e3b", r, self.envs, &self.space)?;
-        let (x, next_idx) = prepare_pairs(&self.obs_norm, r);
-        let train = self.cfg.train();
-        let mut stats = UpdateStats::default();
-        for _ in 0..train.epochs {
-            let batches = train.minibatches(r.len(), &mut rng(update_seed(self.seed, self.updates)));
-            stats = self.net.train(&x, &next_idx, &r.actions, &batches)?;
-            self.updates += 1;
-        }
-        Ok(stats)
+    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.ell.load(dir)
     }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        let st = State { obs_norm: self.obs_norm.clone(), scaler: self.scaler.clone(), updates: self.updates };
-        save_json(&dir.join("e3b.json"), &st)?;
-        self.net.nets.save(dir, "nets")?;
-        save_tensors(&dir.join("ellipsoids.safetensors"), &[("inverse_covariance", &self.ell.p)])
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        let st: State = load_json(&dir.join("e3b.json"))?;
-        let mut t = load_tensors(&dir.join("ellipsoids.safetensors"), &self.dev)?;
-        let p = take_tensor(&mut t, "inverse_covariance", &[self.ell.envs, self.ell.dim, self.ell.dim])?;
-        self.net.nets.load(dir, "nets")?;
-        self.ell.p = p.copy().hire()?;
-        self.obs_norm = st.obs_norm;
-        self.scaler = st.scaler;
-        self.updates = st.updates;
-        Ok(())
-    }
-}
-
-fn default_config() -> serde_json::Value {
-    serde_json::to_value(E3bConfig::default()).unwrap_or_default()
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    Ok(Box::new(E3b::new(ctx, parse_config("e3b", cfg)?)?))
 }
 
 hire_core::inventory::submit! {
@@ -199,7 +102,7 @@ hire_core::inventory::submit! {
         summary: "elliptical episodic bonus phi^T C^-1 phi over an inverse-dynamics embedding, per env",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: Some(3),
-        default_config,
-        build,
+        default_config: crate::adapter::default_config::<E3b>,
+        build: crate::adapter::build::<E3b>,
     }
 }

@@ -16,25 +16,51 @@
 //! queries against `[memory ; its own rollout rows]`, with row `t` allowed to see the memory (if its
 //! episode began before the rollout) and its own episode's rows before `t`.
 
+use std::path::Path;
+
 use candle_core::{Device, Tensor};
-use hire_core::Result;
+use hire_core::{Error, Result};
 use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::to_vec;
+use crate::common::{load_json, load_tensors, save_json, save_tensors, take_tensor, to_vec};
 use crate::knn::{k_smallest, row_sq_norms, sq_dist};
 
-/// Kernel constants (library defaults: k 10, xi 0.008, eps 1e-4, c 1e-3, sm 8).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Kernel constants (library defaults: k 10, xi 0.008, eps 1e-4, c 1e-3, sm 8), flattened into
+/// the configs of PseudoCounts and NGU under the library's names.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Kernel {
     pub k: usize,
+    #[serde(rename = "kernel_cluster_distance")]
     pub cluster_distance: f32,
+    #[serde(rename = "kernel_epsilon")]
     pub epsilon: f32,
     pub c: f32,
     pub sm: f32,
 }
 
+impl Default for Kernel {
+    fn default() -> Self {
+        Self { k: 10, cluster_distance: 0.008, epsilon: 1e-4, c: 1e-3, sm: 8.0 }
+    }
+}
+
 impl Kernel {
+    /// Check the constants, naming the bad field.
+    pub fn validate(&self) -> hire_core::Result<()> {
+        use crate::common::check;
+        check(self.k > 0, "k", "must be at least 1")?;
+        check(
+            self.cluster_distance.is_finite() && self.cluster_distance >= 0.0,
+            "kernel_cluster_distance",
+            "must be >= 0",
+        )?;
+        check(self.epsilon.is_finite() && self.epsilon > 0.0, "kernel_epsilon", "must be > 0")?;
+        check(self.c.is_finite() && self.c > 0.0, "c", "must be > 0")?;
+        check(self.sm.is_finite() && self.sm > 0.0, "sm", "must be > 0")
+    }
+
     /// The pseudo-count score from the squared k-NN distances and the distance mean `mu`.
     pub fn score(&self, sq: &[f32], mu: f32) -> f32 {
         if sq.is_empty() {
@@ -52,6 +78,17 @@ impl Kernel {
     }
 }
 
+/// The JSON half of a saved [`EpisodicMemory`].
+#[derive(Serialize, Deserialize)]
+struct MemoryMeta {
+    envs: usize,
+    dim: usize,
+    /// Rows per env memory.
+    lens: Vec<usize>,
+    dist_sum: f64,
+    dist_count: u64,
+}
+
 /// Per-env episodic memories plus the running mean of squared k-NN distances.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EpisodicMemory {
@@ -66,6 +103,42 @@ pub struct EpisodicMemory {
 impl EpisodicMemory {
     pub fn new(envs: usize, dim: usize) -> Self {
         Self { envs, dim, mem: vec![Vec::new(); envs], dist_sum: 0.0, dist_count: 0 }
+    }
+
+    /// Write `memory.json` (shape, rows per env, distance mean) and `memory.safetensors` under
+    /// `dir`.
+    pub fn save(&self, dir: &Path, dev: &Device) -> Result<()> {
+        let meta = MemoryMeta {
+            envs: self.envs,
+            dim: self.dim,
+            lens: self.mem.iter().map(|v| v.len() / self.dim.max(1)).collect(),
+            dist_sum: self.dist_sum,
+            dist_count: self.dist_count,
+        };
+        save_json(&dir.join("memory.json"), &meta)?;
+        let rows: usize = meta.lens.iter().sum();
+        let flat: Vec<f32> = self.mem.iter().flatten().copied().collect();
+        let t = Tensor::from_vec(flat, (rows, self.dim), dev).hire()?;
+        save_tensors(&dir.join("memory.safetensors"), &[("memory", &t)])
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same shape only).
+    pub fn load(&mut self, dir: &Path, dev: &Device) -> Result<()> {
+        let meta: MemoryMeta = load_json(&dir.join("memory.json"))?;
+        if meta.envs != self.envs || meta.dim != self.dim || meta.lens.len() != meta.envs {
+            return Err(Error::Invalid("episodic memory was saved with another shape".into()));
+        }
+        let rows: usize = meta.lens.iter().sum();
+        let mut t = load_tensors(&dir.join("memory.safetensors"), dev)?;
+        let flat = to_vec(&take_tensor(&mut t, "memory", &[rows, meta.dim])?)?;
+        let mut off = 0;
+        for (i, &len) in meta.lens.iter().enumerate() {
+            self.mem[i] = flat[off * meta.dim..(off + len) * meta.dim].to_vec();
+            off += len;
+        }
+        self.dist_sum = meta.dist_sum;
+        self.dist_count = meta.dist_count;
+        Ok(())
     }
 
     /// Raw pseudo-count scores (`T x N`, step-major) of one rollout's embeddings `e`

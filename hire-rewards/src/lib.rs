@@ -26,12 +26,14 @@
 //! `compute` encodes the whole rollout in big batches and walks the memories in matrix form
 //! (see [`ellipsoid`], [`episodic`], [`ring`]).
 
+pub mod adapter;
 pub mod common;
 pub mod disagreement;
 pub mod e3b;
 pub mod ellipsoid;
 pub mod episodic;
 pub mod icm;
+pub mod inverse;
 pub mod knn;
 pub mod nets;
 pub mod ngu;
@@ -43,6 +45,7 @@ pub mod ring;
 pub mod rnd;
 pub mod visits;
 
+pub use adapter::{Formula, Module, ModuleConfig, Network, Norms, Shared, Training};
 pub use disagreement::{Disagreement, DisagreementConfig};
 pub use e3b::{E3b, E3bConfig};
 pub use icm::{Icm, IcmConfig};

@@ -134,10 +134,10 @@ impl Trained {
         Ok(Self { varmap, adam })
     }
 
-    /// Backpropagate (through candle's graph, then the encoder's [`Tape`] if it has one) and
+    /// Backpropagate (through candle's graph, then the encoders' [`Tape`]s) and
     /// step (no gradient clipping, as the library).
-    pub fn step(&mut self, loss: &Tensor, tape: Option<Tape>) -> Result<()> {
-        let grads = hire_nn::tape::backward(loss, tape).hire()?;
+    pub fn step(&mut self, loss: &Tensor, tapes: impl IntoIterator<Item = Tape>) -> Result<()> {
+        let grads = hire_nn::tape::backward(loss, tapes).hire()?;
         self.adam.step(&grads)
     }
 
@@ -160,68 +160,4 @@ pub fn save_varmap(vm: &VarMap, path: &Path) -> Result<()> {
 /// Load a var map saved by [`save_varmap`] into existing variables.
 pub fn load_varmap(vm: &mut VarMap, path: &Path) -> Result<()> {
     vm.load(path).map_err(|e| Error::Backend(format!("{}: {}", path.display(), hire_nn::candle_error(e))))
-}
-
-/// An encoder trained by inverse dynamics: `IDM(phi(s_t), phi(s_{t+1})) -> a_t` (E3B,
-/// PseudoCounts; Henaff et al., *E3B*, 2022, and Badia et al., *NGU*, 2020).
-pub struct InverseDynamics {
-    pub enc: Encoder,
-    pub idm: Mlp,
-    pub nets: Trained,
-    pub space: ObsSpace,
-    pub actions: usize,
-    pub dev: Device,
-}
-
-impl InverseDynamics {
-    pub fn new(
-        space: &ObsSpace,
-        actions: usize,
-        kind: EncoderKind,
-        latent: usize,
-        init: Init,
-        lr: f64,
-        seed: u64,
-        dev: &Device,
-    ) -> Result<Self> {
-        let vm = VarMap::new();
-        let mut rng = crate::common::rng(seed);
-        let mut b = Builder::new(&vm, dev, &mut rng);
-        let enc = encoder(&mut b, "encoder", space, kind, latent, init)?;
-        let idm = Mlp::new(&mut b, "idm", 2 * latent, actions.max(1), init)?;
-        Ok(Self { enc, idm, nets: Trained::new(vm, lr)?, space: space.clone(), actions, dev: dev.clone() })
-    }
-
-    /// Embeddings of all rows of `x` (no gradients).
-    pub fn embed(&self, x: &[f32]) -> Result<Vec<f32>> {
-        crate::common::to_vec(&encode_all(&self.enc, x, &self.space, &self.dev)?)
-    }
-
-    /// One epoch of inverse-dynamics training over the `n` transitions whose `s_t` is row `k` of
-    /// `x` and whose `s_{t+1}` is row `next_idx[k]`.
-    pub fn train(
-        &mut self,
-        x: &[f32],
-        next_idx: &[u32],
-        actions: &[u32],
-        batches: &[(Vec<u32>, Vec<f32>)],
-    ) -> Result<hire_core::UpdateStats> {
-        let (mut loss_sum, mut acc_sum) = (0.0f32, 0.0f32);
-        for (idx, mask) in batches {
-            let b = idx.len();
-            let rows: Vec<u32> = idx.iter().copied().chain(idx.iter().map(|&k| next_idx[k as usize])).collect();
-            let (e, tape) = self.enc.forward_tape(&gather_input(x, &rows, &self.space, &self.dev)?).hire()?;
-            let (et, en) = (e.narrow(0, 0, b).hire()?, e.narrow(0, b, b).hire()?);
-            let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).hire()?).hire()?;
-            let acts: Vec<u32> = idx.iter().map(|&k| actions[k as usize]).collect();
-            let loss = masked_mean(&cross_entropy(&logits, &acts, &self.dev)?, mask, &self.dev)?;
-            self.nets.step(&loss, tape)?;
-            loss_sum += loss.to_scalar::<f32>().hire()?;
-            acc_sum += accuracy(&logits, &acts)?;
-        }
-        let nb = batches.len().max(1) as f32;
-        Ok(hire_core::UpdateStats {
-            losses: vec![("inverse_loss".into(), loss_sum / nb), ("inverse_accuracy".into(), acc_sum / nb)],
-        })
-    }
 }

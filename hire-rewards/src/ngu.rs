@@ -17,91 +17,49 @@ use hire_core::norm::{ObsNorm, RewardNorm, RunningMeanStd};
 use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
 use serde::{Deserialize, Serialize};
 
+use crate::adapter::{Network, Norms, Registered, Training};
 use crate::common::*;
+use crate::episodic::Kernel;
 use crate::pseudocounts::{PseudoCounts, PseudoCountsConfig};
 use crate::rnd::{Rnd, RndConfig};
 
 /// NGU configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
+/// `obs_norm` and the network and training fields apply to both parts; `rwd_norm` to the episodic
+/// part (the product is not normalised again); `latent` `null` is 512 with the MiniGrid encoder,
+/// 32 otherwise.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct NguConfig {
-    /// Observation normalisation of both parts.
-    pub obs_norm: ObsNorm,
-    /// Reward normalisation of the episodic part (the product is not normalised again).
-    pub rwd_norm: RewardNorm,
-    /// `null`: 512 with the MiniGrid encoder, 32 otherwise (both parts).
-    pub latent: Option<usize>,
-    pub encoder: EncoderChoice,
-    pub weight_init: WeightInit,
-    pub init_gain: f64,
-    pub k: usize,
-    pub kernel_cluster_distance: f32,
-    pub kernel_epsilon: f32,
-    pub c: f32,
-    pub sm: f32,
+    #[serde(flatten)]
+    pub norms: Norms,
+    #[serde(flatten)]
+    pub net: Network,
+    #[serde(flatten)]
+    pub kernel: Kernel,
     /// NGU's `L`: the lifelong factor is clipped to `[1, L]`.
     pub max_reward_scaling: f32,
-    pub lr: f64,
-    pub batch_size: usize,
-    pub epochs: usize,
-    pub update_proportion: f32,
+    #[serde(flatten)]
+    pub train: Training,
 }
 
 impl Default for NguConfig {
     fn default() -> Self {
-        let p = PseudoCountsConfig::default();
-        Self {
-            obs_norm: ObsNorm::Rms,
-            rwd_norm: RewardNorm::Rms,
-            latent: None,
-            encoder: EncoderChoice::Auto,
-            weight_init: WeightInit::Orthogonal,
-            init_gain: std::f64::consts::SQRT_2,
-            k: p.k,
-            kernel_cluster_distance: p.kernel_cluster_distance,
-            kernel_epsilon: p.kernel_epsilon,
-            c: p.c,
-            sm: p.sm,
-            max_reward_scaling: 5.0,
-            lr: 1e-3,
-            batch_size: 256,
-            epochs: 1,
-            update_proportion: 1.0,
-        }
+        let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
+        let (net, kernel, train) = (Network::default(), Kernel::default(), Training::default());
+        Self { norms, net, kernel, max_reward_scaling: 5.0, train }
     }
 }
 
 impl NguConfig {
-    fn parts(&self, latent_default_rnd: Option<usize>) -> (PseudoCountsConfig, RndConfig) {
-        let episodic = PseudoCountsConfig {
-            obs_norm: self.obs_norm,
-            rwd_norm: self.rwd_norm,
-            latent: self.latent,
-            encoder: self.encoder,
-            weight_init: self.weight_init,
-            init_gain: self.init_gain,
-            k: self.k,
-            kernel_cluster_distance: self.kernel_cluster_distance,
-            kernel_epsilon: self.kernel_epsilon,
-            c: self.c,
-            sm: self.sm,
-            lr: self.lr,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
-            update_proportion: self.update_proportion,
-        };
+    /// The two parts' configs; the lifelong part gets `latent` (the library builds both at NGU's
+    /// latent) and no reward normaliser (alpha standardises the raw errors itself).
+    fn parts(&self, latent: Option<usize>) -> (PseudoCountsConfig, RndConfig) {
+        let (norms, net, train) = (self.norms, self.net, self.train);
+        let episodic = PseudoCountsConfig { norms, net, kernel: self.kernel, train };
         let lifelong = RndConfig {
-            obs_norm: self.obs_norm,
-            // alpha standardises the raw errors itself.
-            rwd_norm: RewardNorm::None,
-            latent: self.latent.or(latent_default_rnd),
-            encoder: self.encoder,
-            weight_init: self.weight_init,
-            init_gain: self.init_gain,
-            lr: self.lr,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
-            update_proportion: self.update_proportion,
+            norms: Norms { rwd_norm: RewardNorm::None, ..norms },
+            net: Network { latent: net.latent.or(latent), ..net },
+            train,
         };
         (episodic, lifelong)
     }
@@ -111,10 +69,7 @@ impl NguConfig {
             self.max_reward_scaling.is_finite() && self.max_reward_scaling >= 1.0,
             "max_reward_scaling",
             "must be >= 1",
-        )?;
-        let (e, l) = self.parts(None);
-        e.validate()?;
-        l.validate()
+        )
     }
 }
 
@@ -142,7 +97,7 @@ impl Ngu {
     pub fn new(ctx: &RewardContext, cfg: NguConfig) -> Result<Self> {
         cfg.validate()?;
         // The library builds both parts at latent 32 (NGU's default), MiniGrid 512.
-        let kind = cfg.encoder.resolve(&ctx.obs_space);
+        let kind = cfg.net.encoder.resolve(&ctx.obs_space);
         let (e, l) = cfg.parts(Some(latent_for(None, kind, 32)));
         let mut lctx = ctx.clone();
         lctx.seed = ctx.seed.wrapping_add(0x5EED);
@@ -209,12 +164,12 @@ impl IntrinsicReward for Ngu {
     }
 }
 
-fn default_config() -> serde_json::Value {
-    serde_json::to_value(NguConfig::default()).unwrap_or_default()
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    Ok(Box::new(Ngu::new(ctx, parse_config("ngu", cfg)?)?))
+impl Registered for Ngu {
+    type Config = NguConfig;
+    const NAME: &'static str = "ngu";
+    fn from_config(ctx: &RewardContext, cfg: NguConfig) -> Result<Self> {
+        Self::new(ctx, cfg)
+    }
 }
 
 hire_core::inventory::submit! {
@@ -225,7 +180,7 @@ hire_core::inventory::submit! {
         summary: "episodic pseudo-count times the clipped lifelong RND factor",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: Some(0),
-        default_config,
-        build,
+        default_config: crate::adapter::default_config::<Ngu>,
+        build: crate::adapter::build::<Ngu>,
     }
 }

@@ -21,69 +21,45 @@
 
 use std::path::Path;
 
-use candle_core::{Device, Tensor};
-use candle_nn::VarMap;
-use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
-use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder, HireResultExt};
+use candle_core::Tensor;
+use hire_core::norm::{ObsNorm, RewardNorm};
+use hire_core::{Result, Rollout};
+use hire_nn::{Encoder, HireResultExt};
+use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
-use crate::common::*;
-use crate::nets::{Trained, encode_all, encoder, gather_input, load_varmap, masked_mean, mse, save_varmap};
+use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
+use crate::common::{check, to_vec};
+use crate::nets::mse;
 use crate::visits::EpisodicCounts;
 
 /// NovelD configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct NovelDConfig {
-    pub obs_norm: ObsNorm,
-    pub rwd_norm: RewardNorm,
-    /// `null`: 512 with the MiniGrid encoder, 128 otherwise.
-    pub latent: Option<usize>,
-    pub encoder: EncoderChoice,
-    pub weight_init: WeightInit,
-    pub init_gain: f64,
+    #[serde(flatten)]
+    pub norms: Norms,
+    #[serde(flatten)]
+    pub net: Network,
     /// The weight of the current state's novelty (the paper's 0.5).
     pub alpha: f32,
-    pub lr: f64,
-    pub batch_size: usize,
-    pub epochs: usize,
-    pub update_proportion: f32,
+    #[serde(flatten)]
+    pub train: Training,
 }
 
 impl Default for NovelDConfig {
     fn default() -> Self {
-        Self {
-            obs_norm: ObsNorm::Rms,
-            rwd_norm: RewardNorm::Rms,
-            latent: None,
-            encoder: EncoderChoice::Auto,
-            weight_init: WeightInit::Orthogonal,
-            init_gain: std::f64::consts::SQRT_2,
-            alpha: 0.5,
-            lr: 1e-3,
-            batch_size: 256,
-            epochs: 1,
-            update_proportion: 1.0,
-        }
+        let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
+        Self { norms, net: Network::default(), alpha: 0.5, train: Training::default() }
     }
 }
 
-impl NovelDConfig {
-    fn train(&self) -> TrainSettings {
-        TrainSettings {
-            lr: self.lr,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
-            update_proportion: self.update_proportion,
-        }
+impl ModuleConfig for NovelDConfig {
+    fn shared(&self) -> Shared<'_> {
+        Shared::trained(self.norms, &self.net, &self.train)
     }
-
-    pub fn validate(&self) -> Result<()> {
-        check(self.alpha.is_finite() && self.alpha >= 0.0, "alpha", "must be >= 0")?;
-        check(self.latent != Some(0), "latent", "must be positive")?;
-        check(self.init_gain.is_finite() && self.init_gain > 0.0, "init_gain", "must be positive")?;
-        self.train().validate()
+    fn validate(&self) -> Result<()> {
+        check(self.alpha.is_finite() && self.alpha >= 0.0, "alpha", "must be >= 0")
     }
 }
 
@@ -98,179 +74,76 @@ pub fn novelty_difference(nov: &[f32], next_idx: &[u32], visits: &[u32], alpha: 
         .collect()
 }
 
-#[derive(Serialize, Deserialize)]
-struct State {
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
+/// RND's trained predictor and frozen target, and the per-env episodic counts.
+pub struct NoveltyDifference {
+    pub predictor: Encoder,
+    pub target: Encoder,
     counts: EpisodicCounts,
-    updates: u64,
+    alpha: f32,
 }
 
-/// The normalised rows of the last scored rollout and the target's embeddings of them.
-#[derive(Debug)]
-struct TargetCache {
-    key: (u64, u64, usize),
+/// The NovelD module.
+pub type NovelD = Module<NoveltyDifference>;
+
+/// The normalised rows of a rollout (`s_t` rows, then the `s_{t+1}` rows that are not among
+/// them), each transition's `s_{t+1}` row, and the target's embeddings of the rows.
+pub struct Rows {
     x: Vec<f32>,
     next_idx: Vec<u32>,
     target: Tensor,
 }
 
-/// The NovelD module.
-pub struct NovelD {
-    cfg: NovelDConfig,
-    space: ObsSpace,
-    envs: usize,
-    seed: u64,
-    updates: u64,
-    dev: Device,
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
-    counts: EpisodicCounts,
-    predictor: Encoder,
-    nets: Trained,
-    target_vm: VarMap,
-    target: Encoder,
-    cache: Option<TargetCache>,
-}
-
-impl NovelD {
-    pub fn new(ctx: &RewardContext, cfg: NovelDConfig) -> Result<Self> {
-        cfg.validate()?;
-        check(ctx.num_envs > 0, "num_envs", "must be at least 1")?;
-        let dev = hire_nn::device(ctx.device)?;
-        let kind = cfg.encoder.resolve(&ctx.obs_space);
-        let latent = latent_for(cfg.latent, kind, 128);
-        let init = cfg.weight_init.to_nn(cfg.init_gain);
-        let (vm, target_vm) = (VarMap::new(), VarMap::new());
-        let mut r = rng(ctx.seed);
-        let predictor = encoder(&mut Builder::new(&vm, &dev, &mut r), "predictor", &ctx.obs_space, kind, latent, init)?;
-        let target =
-            encoder(&mut Builder::new(&target_vm, &dev, &mut r), "target", &ctx.obs_space, kind, latent, init)?;
-        Ok(Self {
-            obs_norm: ObsNormalizer::new(cfg.obs_norm, &ctx.obs_space),
-            scaler: RewardScaler::new(cfg.rwd_norm),
-            counts: EpisodicCounts::new(ctx.num_envs),
-            nets: Trained::new(vm, cfg.lr)?,
-            space: ctx.obs_space.clone(),
-            envs: ctx.num_envs,
-            seed: ctx.seed,
-            updates: 0,
-            dev,
-            predictor,
-            target_vm,
-            target,
-            cache: None,
-            cfg,
-        })
-    }
-
-    fn key(r: &Rollout) -> (u64, u64, usize) {
-        (r.update, r.t0, r.len())
-    }
-
+impl NoveltyDifference {
     /// `nov` of every row of `x` (normalised observations) and the target's embeddings of them.
-    fn novelty(&self, x: &[f32]) -> Result<(Vec<f32>, Tensor)> {
-        let target = encode_all(&self.target, x, &self.space, &self.dev)?;
-        let pred = encode_all(&self.predictor, x, &self.space, &self.dev)?;
+    fn novelty(&self, io: &Io<'_>, x: &[f32]) -> Result<(Vec<f32>, Tensor)> {
+        let target = io.encode(&self.target, x)?;
+        let pred = io.encode(&self.predictor, x)?;
         let sq = (&pred - &target).and_then(|d| d.sqr()).and_then(|d| d.sum(1)).hire()?;
         Ok((to_vec(&sq)?.into_iter().map(f32::sqrt).collect(), target))
     }
+}
 
-    /// Raw rewards of a rollout (before the reward normaliser); counts the rollout's visits.
-    pub fn raw(&mut self, r: &Rollout) -> Result<Vec<f32>> {
-        check_rollout("noveld", r, self.envs, &self.space)?;
-        self.obs_norm.update(r.obs.as_ref());
-        let (x, next_idx) = prepare_pairs(&self.obs_norm, r);
-        let (nov, target) = self.novelty(&x)?;
+impl Formula for NoveltyDifference {
+    type Config = NovelDConfig;
+    type Prepared = Rows;
+    const NAME: &'static str = "noveld";
+
+    fn build(s: &mut Setup<'_>, cfg: &NovelDConfig) -> Result<Self> {
+        let predictor = s.encoder("predictor", true)?;
+        let target = s.encoder("target", false)?;
+        Ok(Self { predictor, target, counts: EpisodicCounts::new(s.ctx.num_envs), alpha: cfg.alpha })
+    }
+
+    /// Counts the rollout's visits.
+    fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Rows>)> {
+        let (x, next_idx) = io.pairs(r);
+        let (nov, target) = self.novelty(io, &x)?;
         let visits = self.counts.visit_next(r);
-        let out = novelty_difference(&nov, &next_idx, &visits, self.cfg.alpha);
-        self.cache = Some(TargetCache { key: Self::key(r), x, next_idx, target });
-        Ok(out)
-    }
-}
-
-impl IntrinsicReward for NovelD {
-    fn name(&self) -> &str {
-        "noveld"
+        let out = novelty_difference(&nov, &next_idx, &visits, self.alpha);
+        Ok((out, Some(Rows { x, next_idx, target })))
     }
 
-    fn wants_obs_warmup(&self) -> bool {
-        self.obs_norm.is_rms()
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Rows> {
+        let (x, next_idx) = io.pairs(r);
+        let target = io.encode(&self.target, &x)?;
+        Ok(Rows { x, next_idx, target })
     }
 
-    fn warmup(&mut self, obs: ObsRef<'_>, _count: usize) -> Result<()> {
-        self.obs_norm.update(obs);
-        Ok(())
+    /// As RND: the predictor learns the target on `s_{t+1}`.
+    fn loss(&self, io: &Io<'_>, c: &Rows, _: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
+        let rows: Vec<u32> = b.idx.iter().map(|&k| c.next_idx[k as usize]).collect();
+        let (pred, tape) = self.predictor.forward_tape(&io.rows(&c.x, &rows)?).hire()?;
+        let loss = io.masked_mean(&mse(&pred, &io.select(&c.target, &rows)?)?, b.mask)?;
+        Loss::named("distillation_loss", loss, tape)
     }
 
-    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
-        let mut raw = self.raw(r)?;
-        self.scaler.scale(&mut raw);
-        RewardMatrix::from_vec(r.num_steps, r.num_envs, raw)
+    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.counts.save(dir)
     }
 
-    fn update(&mut self, r: &Rollout) -> Result<UpdateStats> {
-        check_rollout("noveld", r, self.envs, &self.space)?;
-        let cache = match self.cache.take() {
-            Some(c) if c.key == Self::key(r) => c,
-            _ => {
-                let (x, next_idx) = prepare_pairs(&self.obs_norm, r);
-                let target = encode_all(&self.target, &x, &self.space, &self.dev)?;
-                TargetCache { key: Self::key(r), x, next_idx, target }
-            }
-        };
-        // As RND: the predictor learns the target on s_{t+1}.
-        let train = self.cfg.train();
-        let (mut loss_sum, mut nb) = (0.0f32, 0usize);
-        for _ in 0..train.epochs {
-            let batches = train.minibatches(r.len(), &mut rng(update_seed(self.seed, self.updates)));
-            for (idx, mask) in &batches {
-                let rows: Vec<u32> = idx.iter().map(|&k| cache.next_idx[k as usize]).collect();
-                let ix = Tensor::from_slice(&rows, rows.len(), &self.dev).hire()?;
-                let tgt = cache.target.index_select(&ix, 0).hire()?;
-                let (pred, tape) =
-                    self.predictor.forward_tape(&gather_input(&cache.x, &rows, &self.space, &self.dev)?).hire()?;
-                let loss = masked_mean(&mse(&pred, &tgt)?, mask, &self.dev)?;
-                self.nets.step(&loss, tape)?;
-                loss_sum += loss.to_scalar::<f32>().hire()?;
-                nb += 1;
-            }
-            self.updates += 1;
-        }
-        Ok(UpdateStats { losses: vec![("distillation_loss".into(), loss_sum / nb.max(1) as f32)] })
+    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.counts.load(dir)
     }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        let st = State {
-            obs_norm: self.obs_norm.clone(),
-            scaler: self.scaler.clone(),
-            counts: self.counts.clone(),
-            updates: self.updates,
-        };
-        save_json(&dir.join("noveld.json"), &st)?;
-        self.nets.save(dir, "predictor")?;
-        save_varmap(&self.target_vm, &dir.join("target.safetensors"))
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        let st: State = load_json(&dir.join("noveld.json"))?;
-        self.nets.load(dir, "predictor")?;
-        load_varmap(&mut self.target_vm, &dir.join("target.safetensors"))?;
-        self.obs_norm = st.obs_norm;
-        self.scaler = st.scaler;
-        self.counts = st.counts;
-        self.updates = st.updates;
-        self.cache = None;
-        Ok(())
-    }
-}
-
-fn default_config() -> serde_json::Value {
-    serde_json::to_value(NovelDConfig::default()).unwrap_or_default()
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    Ok(Box::new(NovelD::new(ctx, parse_config("noveld", cfg)?)?))
 }
 
 hire_core::inventory::submit! {
@@ -281,15 +154,17 @@ hire_core::inventory::submit! {
         summary: "max(nov(s') - 0.5 nov(s), 0) on a state's first visit in the episode, nov = RND error",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: None,
-        default_config,
-        build,
+        default_config: crate::adapter::default_config::<NovelD>,
+        build: crate::adapter::build::<NovelD>,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use candle_core::Device;
     use hire_core::{ActionSpace, ObsData};
+    use hire_core::{ObsSpace, RewardContext};
 
     #[test]
     fn novelty_difference_pays_first_visits_only_and_clips_at_zero() {
@@ -309,7 +184,8 @@ mod tests {
             seed: 5,
             device: hire_core::Device::Cpu,
         };
-        let cfg = NovelDConfig { latent: Some(8), obs_norm: ObsNorm::None, ..Default::default() };
+        let norms = Norms::new(ObsNorm::None, RewardNorm::Rms);
+        let cfg = NovelDConfig { norms, net: Network::with_latent(8), ..Default::default() };
         let mut m = NovelD::new(&ctx, cfg).unwrap();
         let mut r = Rollout::new(3, 2, ObsSpace::vector(2), ActionSpace { n: 3 });
         // Env 0 walks a -> b -> c -> a; env 1 starts a new episode at t = 2 and revisits b.
@@ -322,7 +198,8 @@ mod tests {
         // Direct: nov from the two networks' outputs, one observation at a time.
         let nov = |s: [f32; 2]| {
             let x = Tensor::from_slice(&s, (1, 2), &Device::Cpu).unwrap();
-            let d = (m.predictor.forward(&x).unwrap() - m.target.forward(&x).unwrap()).unwrap();
+            let f = m.formula();
+            let d = (f.predictor.forward(&x).unwrap() - f.target.forward(&x).unwrap()).unwrap();
             d.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap().sqrt()
         };
         // N_ep(s_{t+1}) = 1 by hand (k = 2t + env): env 0 visits a, b, c, then a again; env 1

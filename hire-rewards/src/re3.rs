@@ -14,28 +14,23 @@
 
 use std::path::Path;
 
-use candle_core::Device;
-use candle_nn::VarMap;
-use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
-use hire_core::{IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout};
-use hire_nn::{Builder, Encoder, HireResultExt};
+use hire_core::norm::{ObsNorm, RewardNorm};
+use hire_core::{Result, Rollout};
+use hire_nn::Encoder;
 use serde::{Deserialize, Serialize};
 
-use crate::common::*;
-use crate::nets::{encode_all, encoder, load_varmap, save_varmap};
-use crate::ring::{Estimator, Ring, RingMeta};
+use crate::adapter::{Formula, Io, Module, ModuleConfig, Network, Norms, Setup, Shared};
+use crate::common::{check, to_vec};
+use crate::ring::{Estimator, Ring};
 
 /// RE3 configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct Re3Config {
-    pub obs_norm: ObsNorm,
-    pub rwd_norm: RewardNorm,
-    /// `null`: 512 with the MiniGrid encoder, 128 otherwise.
-    pub latent: Option<usize>,
-    pub encoder: EncoderChoice,
-    pub weight_init: WeightInit,
-    pub init_gain: f64,
+    #[serde(flatten)]
+    pub norms: Norms,
+    #[serde(flatten)]
+    pub net: Network,
     /// Neighbours (self excluded).
     pub k: usize,
     /// Per-env ring buffer size.
@@ -45,140 +40,57 @@ pub struct Re3Config {
 
 impl Default for Re3Config {
     fn default() -> Self {
-        Self {
-            obs_norm: ObsNorm::Rms,
-            rwd_norm: RewardNorm::MinMax,
-            latent: None,
-            encoder: EncoderChoice::Auto,
-            weight_init: WeightInit::Orthogonal,
-            init_gain: std::f64::consts::SQRT_2,
-            k: 5,
-            storage_size: 1000,
-            estimator: Estimator::Mean,
-        }
+        let norms = Norms::new(ObsNorm::Rms, RewardNorm::MinMax);
+        Self { norms, net: Network::default(), k: 5, storage_size: 1000, estimator: Estimator::Mean }
     }
 }
 
-impl Re3Config {
-    pub fn validate(&self) -> Result<()> {
+impl ModuleConfig for Re3Config {
+    fn shared(&self) -> Shared<'_> {
+        Shared { norms: self.norms, net: Some(&self.net), train: None }
+    }
+    fn validate(&self) -> Result<()> {
         check(self.k > 0, "k", "must be at least 1")?;
-        check(self.storage_size > 0, "storage_size", "must be at least 1")?;
-        check(self.latent != Some(0), "latent", "must be positive")?;
-        check(self.init_gain.is_finite() && self.init_gain > 0.0, "init_gain", "must be positive")
+        check(self.storage_size > 0, "storage_size", "must be at least 1")
     }
 }
 
-#[derive(Serialize, Deserialize)]
-struct State {
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
-    ring: RingMeta,
+/// RE3's frozen random encoder `psi` and its per-env buffers.
+pub struct StateEntropy {
+    pub enc: Encoder,
+    pub ring: Ring,
+    k: usize,
+    estimator: Estimator,
 }
 
 /// The RE3 module.
-pub struct Re3 {
-    cfg: Re3Config,
-    space: ObsSpace,
-    envs: usize,
-    dev: Device,
-    obs_norm: ObsNormalizer,
-    scaler: RewardScaler,
-    varmap: VarMap,
-    enc: Encoder,
-    ring: Ring,
-}
+pub type Re3 = Module<StateEntropy>;
 
-impl Re3 {
-    pub fn new(ctx: &RewardContext, cfg: Re3Config) -> Result<Self> {
-        cfg.validate()?;
-        check(ctx.num_envs > 0, "num_envs", "must be at least 1")?;
-        let dev = hire_nn::device(ctx.device)?;
-        let kind = cfg.encoder.resolve(&ctx.obs_space);
-        let latent = latent_for(cfg.latent, kind, 128);
-        let varmap = VarMap::new();
-        let mut rng = rng(ctx.seed);
-        let enc = encoder(
-            &mut Builder::new(&varmap, &dev, &mut rng),
-            "encoder",
-            &ctx.obs_space,
-            kind,
-            latent,
-            cfg.weight_init.to_nn(cfg.init_gain),
-        )?;
-        Ok(Self {
-            obs_norm: ObsNormalizer::new(cfg.obs_norm, &ctx.obs_space),
-            scaler: RewardScaler::new(cfg.rwd_norm),
-            ring: Ring::new(ctx.num_envs, cfg.storage_size, latent, &dev)?,
-            space: ctx.obs_space.clone(),
-            envs: ctx.num_envs,
-            dev,
-            varmap,
-            enc,
-            cfg,
-        })
+impl Formula for StateEntropy {
+    type Config = Re3Config;
+    type Prepared = ();
+    const NAME: &'static str = "re3";
+
+    fn build(s: &mut Setup<'_>, cfg: &Re3Config) -> Result<Self> {
+        let enc = s.encoder("encoder", false)?;
+        let ring = Ring::new(s.ctx.num_envs, cfg.storage_size, s.latent, &s.dev)?;
+        Ok(Self { enc, ring, k: cfg.k, estimator: cfg.estimator })
     }
 
-    /// Raw (unnormalised) rewards of a rollout; writes the rollout into the buffer.
-    pub fn raw(&mut self, r: &Rollout) -> Result<Vec<f32>> {
-        check_rollout("re3", r, self.envs, &self.space)?;
-        self.obs_norm.update(r.obs.as_ref());
-        let x = self.obs_norm.apply(r.obs.as_ref());
-        let emb = to_vec(&encode_all(&self.enc, &x, &self.space, &self.dev)?)?;
+    /// Writes the rollout into the buffer, then scores it.
+    fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<()>)> {
+        let emb = to_vec(&io.encode(&self.enc, &io.normalise(r.obs.as_ref()))?)?;
         let slots = self.ring.insert(&emb, r.num_steps)?;
-        self.ring.score(&emb, &slots, self.cfg.k, self.cfg.estimator)
-    }
-}
-
-impl IntrinsicReward for Re3 {
-    fn name(&self) -> &str {
-        "re3"
+        Ok((self.ring.score(&emb, &slots, self.k, self.estimator)?, None))
     }
 
-    fn wants_obs_warmup(&self) -> bool {
-        self.obs_norm.is_rms()
+    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.ring.save(dir)
     }
 
-    fn warmup(&mut self, obs: ObsRef<'_>, _count: usize) -> Result<()> {
-        self.obs_norm.update(obs);
-        Ok(())
+    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.ring.load(dir)
     }
-
-    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
-        let mut raw = self.raw(r)?;
-        self.scaler.scale(&mut raw);
-        RewardMatrix::from_vec(r.num_steps, r.num_envs, raw)
-    }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        let st = State { obs_norm: self.obs_norm.clone(), scaler: self.scaler.clone(), ring: self.ring.meta.clone() };
-        save_json(&dir.join("re3.json"), &st)?;
-        save_varmap(&self.varmap, &dir.join("encoder.safetensors"))?;
-        save_tensors(&dir.join("ring.safetensors"), &[("ring", &self.ring.data)])
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        let st: State = load_json(&dir.join("re3.json"))?;
-        let mut t = load_tensors(&dir.join("ring.safetensors"), &self.dev)?;
-        let m = &self.ring.meta;
-        let data = take_tensor(&mut t, "ring", &[m.envs, m.capacity, m.dim])?;
-        if st.ring.envs != m.envs || st.ring.capacity != m.capacity || st.ring.dim != m.dim {
-            return Err(hire_core::Error::Invalid("re3 state was saved with another shape".into()));
-        }
-        load_varmap(&mut self.varmap, &dir.join("encoder.safetensors"))?;
-        self.obs_norm = st.obs_norm;
-        self.scaler = st.scaler;
-        // Own the storage (slice_set writes in place).
-        self.ring = Ring { meta: st.ring, data: data.copy().hire()? };
-        Ok(())
-    }
-}
-
-fn default_config() -> serde_json::Value {
-    serde_json::to_value(Re3Config::default()).unwrap_or_default()
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    Ok(Box::new(Re3::new(ctx, parse_config("re3", cfg)?)?))
 }
 
 hire_core::inventory::submit! {
@@ -189,7 +101,7 @@ hire_core::inventory::submit! {
         summary: "state entropy: k-NN distances of a frozen random encoder's embeddings, per-env buffer",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: Some(1),
-        default_config,
-        build,
+        default_config: crate::adapter::default_config::<Re3>,
+        build: crate::adapter::build::<Re3>,
     }
 }

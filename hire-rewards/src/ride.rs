@@ -7,8 +7,8 @@
 //!
 //! `phi` is ICM's embedding, trained after scoring by inverse and forward dynamics
 //! (`CE(IDM(phi(s_t), phi(s_{t+1})), a_t) + MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`, the
-//! paper's `L_inv + L_fw`); this module holds an [`Icm`] for it and reuses its networks, training
-//! and configuration ([`RideConfig`] is [`IcmConfig`]). `N_ep(s_{t+1})` counts exact observations
+//! paper's `L_inv + L_fw`); this module reuses ICM's networks and loss ([`Curiosity`]) and its
+//! configuration ([`RideConfig`] is [`IcmConfig`]). `N_ep(s_{t+1})` counts exact observations
 //! within the current episode of the env, reset at episode starts ([`crate::visits`]).
 //!
 //! Choices (README, faithfulness table): the paper's form, the L2 norm of the impact divided by
@@ -19,12 +19,12 @@
 
 use std::path::Path;
 
-use hire_core::norm::RewardScaler;
-use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use serde::{Deserialize, Serialize};
+use hire_core::{Result, Rollout};
+use rand::rngs::StdRng;
 
-use crate::common::*;
-use crate::icm::{Icm, IcmConfig};
+use crate::adapter::{Batch, Formula, Io, Loss, Module, Setup};
+use crate::common::to_vec;
+use crate::icm::{Curiosity, IcmConfig};
 use crate::knn::sq_dist;
 use crate::visits::EpisodicCounts;
 
@@ -43,78 +43,47 @@ pub fn impact_over_counts(e: &[f32], dim: usize, next_idx: &[u32], visits: &[u32
         .collect()
 }
 
-#[derive(Serialize, Deserialize)]
-struct State {
-    scaler: RewardScaler,
+/// ICM's networks for the embedding and the per-env episodic counts.
+pub struct Impact {
+    pub embedding: Curiosity,
     counts: EpisodicCounts,
 }
 
 /// The RIDE module.
-pub struct Ride {
-    embedding: Icm,
-    scaler: RewardScaler,
-    counts: EpisodicCounts,
-}
+pub type Ride = Module<Impact>;
 
-impl Ride {
-    pub fn new(ctx: &RewardContext, cfg: RideConfig) -> Result<Self> {
-        let scaler = RewardScaler::new(cfg.rwd_norm);
-        Ok(Self { embedding: Icm::new(ctx, cfg)?, scaler, counts: EpisodicCounts::new(ctx.num_envs) })
+impl Formula for Impact {
+    type Config = RideConfig;
+    type Prepared = (Vec<f32>, Vec<u32>);
+    const NAME: &'static str = "ride";
+
+    fn build(s: &mut Setup<'_>, cfg: &RideConfig) -> Result<Self> {
+        Ok(Self { embedding: Curiosity::build(s, cfg)?, counts: EpisodicCounts::new(s.ctx.num_envs) })
     }
 
-    /// Raw rewards of a rollout (before the reward normaliser); counts the rollout's visits.
-    pub fn raw(&mut self, r: &Rollout) -> Result<Vec<f32>> {
-        let (e, next_idx) = self.embedding.embed_pairs(r)?;
+    /// Counts the rollout's visits.
+    fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Self::Prepared>)> {
+        let (e, pairs) = self.embedding.embed_pairs(io, r)?;
         let dim = e.dims()[1];
-        let e = to_vec(&e)?;
         let visits = self.counts.visit_next(r);
-        Ok(impact_over_counts(&e, dim, &next_idx, &visits))
-    }
-}
-
-impl IntrinsicReward for Ride {
-    fn name(&self) -> &str {
-        "ride"
+        Ok((impact_over_counts(&to_vec(&e)?, dim, &pairs.1, &visits), Some(pairs)))
     }
 
-    fn wants_obs_warmup(&self) -> bool {
-        self.embedding.wants_obs_warmup()
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Self::Prepared> {
+        self.embedding.prepare(io, r)
     }
 
-    fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()> {
-        self.embedding.warmup(obs, count)
+    fn loss(&self, io: &Io<'_>, p: &Self::Prepared, r: &Rollout, b: &Batch<'_>, g: &mut StdRng) -> Result<Loss> {
+        self.embedding.loss(io, p, r, b, g)
     }
 
-    fn compute(&mut self, r: &Rollout) -> Result<RewardMatrix> {
-        let mut raw = self.raw(r)?;
-        self.scaler.scale(&mut raw);
-        RewardMatrix::from_vec(r.num_steps, r.num_envs, raw)
+    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.counts.save(dir)
     }
 
-    fn update(&mut self, r: &Rollout) -> Result<UpdateStats> {
-        self.embedding.update(r)
+    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        self.counts.load(dir)
     }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        self.embedding.save(dir)?;
-        save_json(&dir.join("ride.json"), &State { scaler: self.scaler.clone(), counts: self.counts.clone() })
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        let st: State = load_json(&dir.join("ride.json"))?;
-        self.embedding.load(dir)?;
-        self.scaler = st.scaler;
-        self.counts = st.counts;
-        Ok(())
-    }
-}
-
-fn default_config() -> serde_json::Value {
-    serde_json::to_value(RideConfig::default()).unwrap_or_default()
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    Ok(Box::new(Ride::new(ctx, parse_config("ride", cfg)?)?))
 }
 
 hire_core::inventory::submit! {
@@ -125,14 +94,15 @@ hire_core::inventory::submit! {
         summary: "impact ||phi(s') - phi(s)|| / sqrt(N_ep(s')) in an ICM embedding, exact episodic counts",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: None,
-        default_config,
-        build,
+        default_config: crate::adapter::default_config::<Ride>,
+        build: crate::adapter::build::<Ride>,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hire_core::RewardContext;
     use hire_core::{ActionSpace, Device, ObsData, ObsSpace};
 
     #[test]
@@ -166,7 +136,8 @@ mod tests {
             seed: 3,
             device: Device::Cpu,
         };
-        let mut m = Ride::new(&ctx, RideConfig { latent: Some(8), ..Default::default() }).unwrap();
+        let cfg = RideConfig { net: crate::Network::with_latent(8), ..Default::default() };
+        let mut m = Ride::new(&ctx, cfg).unwrap();
         // 1 -> 2 -> 1 -> 2, then a new episode 1 -> 2 -> 1. Every step has the same impact d; the
         // counts of s_{t+1} are 1, 2, 2, then (after the reset) 1, 2.
         let r = rollout(&[1.0, 2.0, 1.0, 1.0, 2.0], &[2.0, 1.0, 2.0, 2.0, 1.0], &[true, false, false, true, false]);

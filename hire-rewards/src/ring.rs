@@ -9,12 +9,14 @@
 //! product over envs, `||q||^2 + ||b||^2 - 2 q b^T`; the `k` nearest (its own slot excluded) are
 //! selected and their distances recomputed exactly.
 
+use std::path::Path;
+
 use candle_core::{DType, Device, Tensor};
 use hire_core::{Error, Result};
 use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::{to_env_major, to_vec, with_slice};
+use crate::common::{load_json, load_tensors, save_json, save_tensors, take_tensor, to_env_major, to_vec, with_slice};
 use crate::knn::{k_smallest, sq_dist};
 
 /// How the k-NN distances become a reward.
@@ -55,6 +57,26 @@ impl Ring {
     pub fn new(envs: usize, capacity: usize, dim: usize, dev: &Device) -> Result<Self> {
         let data = Tensor::zeros((envs, capacity, dim), DType::F32, dev).hire()?;
         Ok(Self { meta: RingMeta { envs, capacity, dim, pos: 0, filled: 0, norms: vec![0.0; envs * capacity] }, data })
+    }
+
+    /// Write `ring.json` (the bookkeeping) and `ring.safetensors` (the rows) under `dir`.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        save_json(&dir.join("ring.json"), &self.meta)?;
+        save_tensors(&dir.join("ring.safetensors"), &[("ring", &self.data)])
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same shape only).
+    pub fn load(&mut self, dir: &Path) -> Result<()> {
+        let meta: RingMeta = load_json(&dir.join("ring.json"))?;
+        let m = &self.meta;
+        if meta.envs != m.envs || meta.capacity != m.capacity || meta.dim != m.dim {
+            return Err(Error::Invalid("re3 state was saved with another shape".into()));
+        }
+        let mut t = load_tensors(&dir.join("ring.safetensors"), self.data.device())?;
+        let data = take_tensor(&mut t, "ring", &[m.envs, m.capacity, m.dim])?;
+        // Own the storage (slice_set writes in place).
+        *self = Ring { meta, data: data.copy().hire()? };
+        Ok(())
     }
 
     /// Write one rollout's step-major embeddings (`T * N * dim`); returns each step's slot

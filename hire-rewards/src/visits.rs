@@ -12,9 +12,12 @@
 //! one episode share a key with probability about `n^2 / 2^65` (1e-14 for n = 1000 steps).
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
-use hire_core::{ObsData, Rollout};
+use hire_core::{ObsData, Result, Rollout};
 use serde::{Deserialize, Serialize};
+
+use crate::common::{load_json, save_json};
 
 /// FNV-1a, 64 bits, over a byte stream.
 struct Fnv(u64);
@@ -50,6 +53,17 @@ pub struct EpisodicCounts {
 impl EpisodicCounts {
     pub fn new(envs: usize) -> Self {
         Self { counts: vec![BTreeMap::new(); envs] }
+    }
+
+    /// Write `counts.json` under `dir`.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        save_json(&dir.join("counts.json"), self)
+    }
+
+    /// Restore what [`save`](Self::save) wrote.
+    pub fn load(&mut self, dir: &Path) -> Result<()> {
+        *self = load_json(&dir.join("counts.json"))?;
+        Ok(())
     }
 
     /// `N_ep(s_{t+1})` of every transition of the rollout (`T x N`, step-major), counting each

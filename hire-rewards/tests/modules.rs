@@ -2,7 +2,7 @@
 use hire_rewards as _;
 
 use hire_core::{ActionSpace, Device, IntrinsicReward, ObsData, ObsSpace, RewardContext, Rollout, registry};
-use hire_rewards::{Icm, IcmConfig, Ngu, NguConfig, Rnd, RndConfig};
+use hire_rewards::{Icm, IcmConfig, Network, Ngu, NguConfig, Rnd, RndConfig};
 
 fn ctx(envs: usize, steps: usize) -> RewardContext {
     RewardContext {
@@ -168,7 +168,7 @@ fn save_then_load_restores_identical_rewards() {
 #[test]
 fn icm_prediction_error_falls_and_inverse_accuracy_rises() {
     let c = ctx(16, 8);
-    let mut m = Icm::new(&c, IcmConfig { latent: Some(64), ..IcmConfig::default() }).unwrap();
+    let mut m = Icm::new(&c, IcmConfig { net: Network::with_latent(64), ..IcmConfig::default() }).unwrap();
     let r = rollout(16, 8, 3, None);
     let accuracy = |m: &mut Icm| m.update(&r).unwrap().losses.iter().find(|l| l.0 == "inverse_accuracy").unwrap().1;
     let acc0 = accuracy(&mut m);
@@ -188,7 +188,7 @@ fn icm_prediction_error_falls_and_inverse_accuracy_rises() {
 #[test]
 fn rnd_prediction_error_falls() {
     let c = ctx(16, 8);
-    let mut m = Rnd::new(&c, RndConfig { latent: Some(64), ..RndConfig::default() }).unwrap();
+    let mut m = Rnd::new(&c, RndConfig { net: Network::with_latent(64), ..RndConfig::default() }).unwrap();
     let r = rollout(16, 8, 4, None);
     let first: f32 = m.raw(&r).unwrap().iter().sum();
     for _ in 0..30 {
@@ -201,7 +201,7 @@ fn rnd_prediction_error_falls() {
 #[test]
 fn ngu_is_episodic_times_clipped_lifelong_factor() {
     let c = ctx(4, 6);
-    let cfg = NguConfig { latent: Some(16), ..NguConfig::default() };
+    let cfg = NguConfig { net: Network::with_latent(16), ..NguConfig::default() };
     let (mut a, mut b) = (Ngu::new(&c, cfg.clone()).unwrap(), Ngu::new(&c, cfg).unwrap());
     for u in 0..3 {
         let r = rollout(4, 6, u, None);

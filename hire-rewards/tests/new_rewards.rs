@@ -9,7 +9,7 @@ use hire_core::{
     ActionSpace, Device, HybridReward, IntrinsicReward, ObsData, ObsSpace, RewardContext, RewardHook, RewardMatrix,
     Rollout, Spec, registry,
 };
-use hire_rewards::{Ride, RideConfig};
+use hire_rewards::{Network, Ride, RideConfig};
 
 /// This test binary links no fusion crate: a Cycle of its own, `I_t = I^{(t mod n)}_t`.
 struct TestCycle;
@@ -117,6 +117,9 @@ fn cycle_of_ngu_ride_noveld_builds_through_hybrid_reward() {
     let c = ctx(4, 6);
     let mut h = HybridReward::build(&spec, &c, &BTreeMap::new()).unwrap();
     assert_eq!(h.component_names(), vec!["ngu", "ride", "noveld"]);
+    // Spread over threads (scoring on 3, training on 2), the same hook gives the same bits.
+    let mut spread = HybridReward::build(&spec, &c, &BTreeMap::new()).unwrap();
+    spread.set_threads(3);
     // The same modules built alone (module k gets seed + 1000 (k + 1)) give the fused rows.
     let mut alone: Vec<Box<dyn IntrinsicReward>> = ["ngu", "ride", "noveld"]
         .iter()
@@ -131,7 +134,10 @@ fn cycle_of_ngu_ride_noveld_builds_through_hybrid_reward() {
     for u in 0..2 {
         let r = rollout(4, 6, u, None);
         let out = h.compute(&r).unwrap();
+        h.update(&r).unwrap();
         assert!(out.fused.is_finite());
+        assert_eq!(spread.compute(&r).unwrap().fused.data, out.fused.data, "rollout {u}");
+        spread.update(&r).unwrap();
         let parts: Vec<RewardMatrix> = alone
             .iter_mut()
             .map(|m| {
@@ -214,7 +220,7 @@ fn save_then_load_restores_identical_rewards() {
 fn ride_counts_carry_across_rollouts_and_reset_at_episode_starts() {
     let space = ObsSpace::image(7, 7, 3, 10.0);
     let c = ctx(1, 2);
-    let mut m = Ride::new(&c, RideConfig { latent: Some(16), ..Default::default() }).unwrap();
+    let mut m = Ride::new(&c, RideConfig { net: Network::with_latent(16), ..Default::default() }).unwrap();
     let (a, b) = (&[1u8; 147][..], &[2u8; 147][..]);
     let make = |obs: [&[u8]; 2], next: [&[u8]; 2], starts: [bool; 2]| {
         let mut r = Rollout::new(2, 1, space.clone(), ActionSpace { n: 7 });

@@ -2,8 +2,12 @@
 //!
 //! `N(s)` counts visits of the (hashed) next observation `s_{t+1}`, either within the current
 //! episode of each env (`mode = "episodic"`, reset at episode boundaries) or over the whole run
-//! (`mode = "lifelong"`, one table shared by all envs). It shows everything a third-party reward
-//! needs: a config with defaults, `watch`/`compute`, state save/load, and one `inventory::submit!`.
+//! (`mode = "lifelong"`, one table shared by all envs).
+//!
+//! It shows what a third-party reward writes with hire-rewards' adapter: a config with defaults,
+//! the formula over a rollout, the state the adapter does not know about, and one
+//! `inventory::submit!`. The adapter supplies the reward normaliser, the life cycle, the state
+//! file of the normaliser and the config parsing.
 //!
 //! A binary must name this crate (`use hire_count as _;`) or the linker drops the registration.
 
@@ -11,10 +15,9 @@ use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
 use std::path::Path;
 
-use hire_core::norm::{RewardNorm, RewardScaler};
-use hire_core::{
-    Error, IntrinsicReward, ObsRef, Result, RewardContext, RewardEntry, RewardMatrix, Rollout, Transition,
-};
+use hire_core::norm::{ObsNorm, RewardNorm};
+use hire_core::{Error, ObsRef, Result, Rollout};
+use hire_rewards::adapter::{Formula, Io, Module, ModuleConfig, Norms, Setup, Shared};
 use serde::{Deserialize, Serialize};
 
 /// Where visits are counted.
@@ -27,7 +30,6 @@ pub enum CountMode {
 
 /// Configuration of the `count` reward.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct CountConfig {
     pub mode: CountMode,
     pub rwd_norm: RewardNorm,
@@ -39,18 +41,22 @@ impl Default for CountConfig {
     }
 }
 
-/// The visit-count reward.
-#[derive(Debug)]
-pub struct VisitCount {
-    cfg: CountConfig,
-    num_envs: usize,
-    obs_len: usize,
-    /// One table per env (episodic) or a single shared one (lifelong).
-    tables: Vec<HashMap<u64, u32>>,
-    /// Raw bonuses recorded by `watch`, row by row, for the next `compute`.
-    pending: Vec<f32>,
-    scaler: RewardScaler,
+impl ModuleConfig for CountConfig {
+    /// Counts read raw observations: no observation normaliser, no networks.
+    fn shared(&self) -> Shared<'_> {
+        Shared { norms: Norms::new(ObsNorm::None, self.rwd_norm), net: None, train: None }
+    }
 }
+
+/// The visit tables: one per env (episodic) or a single shared one (lifelong).
+#[derive(Debug)]
+pub struct Counts {
+    mode: CountMode,
+    tables: Vec<HashMap<u64, u32>>,
+}
+
+/// The visit-count reward.
+pub type VisitCount = Module<Counts>;
 
 fn hash_obs(obs: ObsRef<'_>) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
@@ -61,99 +67,69 @@ fn hash_obs(obs: ObsRef<'_>) -> u64 {
     h.finish()
 }
 
-impl VisitCount {
-    /// A fresh counter for `ctx`.
-    pub fn new(ctx: &RewardContext, cfg: CountConfig) -> Self {
+impl Formula for Counts {
+    type Config = CountConfig;
+    type Prepared = ();
+    const NAME: &'static str = "count";
+
+    fn build(s: &mut Setup<'_>, cfg: &CountConfig) -> Result<Self> {
         let tables = match cfg.mode {
-            CountMode::Episodic => vec![HashMap::new(); ctx.num_envs],
-            CountMode::Lifelong => vec![HashMap::new()],
+            CountMode::Episodic => s.ctx.num_envs,
+            CountMode::Lifelong => 1,
         };
-        Self {
-            scaler: RewardScaler::new(cfg.rwd_norm),
-            cfg,
-            num_envs: ctx.num_envs,
-            obs_len: ctx.obs_space.len(),
-            tables,
-            pending: Vec::new(),
-        }
-    }
-}
-
-impl IntrinsicReward for VisitCount {
-    fn name(&self) -> &str {
-        "count"
+        Ok(Self { mode: cfg.mode, tables: vec![HashMap::new(); tables] })
     }
 
-    fn watch(&mut self, step: &Transition<'_>) -> Result<()> {
-        for i in 0..self.num_envs {
-            let table = match self.cfg.mode {
-                CountMode::Episodic => &mut self.tables[i],
-                CountMode::Lifelong => &mut self.tables[0],
-            };
-            let s = step.next_obs.slice(i * self.obs_len, (i + 1) * self.obs_len);
-            let n = table.entry(hash_obs(s)).or_insert(0);
-            *n += 1;
-            self.pending.push(1.0 / (*n as f32).sqrt());
-            if self.cfg.mode == CountMode::Episodic && (step.terminated[i] || step.truncated[i]) {
-                table.clear();
+    /// `1 / sqrt(N(s_{t+1}))`, counting each `s_{t+1}` as it is visited, step by step.
+    fn raw(&mut self, _: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<()>)> {
+        let (n, len) = (r.num_envs, r.obs_len());
+        let mut out = Vec::with_capacity(r.len());
+        for t in 0..r.num_steps {
+            let step = r.transition(t);
+            for i in 0..n {
+                let table = &mut self.tables[if self.mode == CountMode::Episodic { i } else { 0 }];
+                let visits = table.entry(hash_obs(step.next_obs.slice(i * len, (i + 1) * len))).or_insert(0);
+                *visits += 1;
+                out.push(1.0 / (*visits as f32).sqrt());
+                if self.mode == CountMode::Episodic && (step.terminated[i] || step.truncated[i]) {
+                    table.clear();
+                }
             }
         }
-        Ok(())
+        Ok((out, None))
     }
 
-    fn compute(&mut self, rollout: &Rollout) -> Result<RewardMatrix> {
-        let want = rollout.len();
-        if self.pending.len() != want {
-            return Err(Error::reward(
-                "count",
-                format!("watched {} transitions but the rollout has {want}", self.pending.len()),
-            ));
-        }
-        let mut data = std::mem::take(&mut self.pending);
-        self.scaler.scale(&mut data);
-        RewardMatrix::from_vec(rollout.num_steps, rollout.num_envs, data)
+    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        let path = dir.join("tables.json");
+        let text = serde_json::to_string(&self.tables).map_err(Error::backend)?;
+        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
     }
 
-    fn save(&self, dir: &Path) -> Result<()> {
-        let state = serde_json::json!({ "tables": self.tables, "scaler": self.scaler });
-        let path = dir.join("count.json");
-        std::fs::write(&path, state.to_string()).map_err(|e| Error::io(&path, e))
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        let path = dir.join("count.json");
+    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
+        let path = dir.join("tables.json");
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
-        self.tables = serde_json::from_value(v["tables"].clone()).map_err(Error::backend)?;
-        self.scaler = serde_json::from_value(v["scaler"].clone()).map_err(Error::backend)?;
+        self.tables = serde_json::from_str(&text).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
         Ok(())
     }
-}
-
-fn build(ctx: &RewardContext, cfg: &serde_json::Value) -> Result<Box<dyn IntrinsicReward>> {
-    let cfg: CountConfig =
-        serde_json::from_value(cfg.clone()).map_err(|e| Error::Config(format!("reward `count`: {e}")))?;
-    Ok(Box::new(VisitCount::new(ctx, cfg)))
 }
 
 hire_core::inventory::submit! {
-    RewardEntry {
+    hire_core::RewardEntry {
         name: "count",
         code: None,
         display: "Count",
         summary: "visit-count bonus 1/sqrt(N(s)) over hashed observations (episodic or lifelong)",
         crate_name: env!("CARGO_PKG_NAME"),
         paper_order: None,
-        default_config: || serde_json::to_value(CountConfig::default()).unwrap_or_default(),
-        build,
+        default_config: hire_rewards::adapter::default_config::<VisitCount>,
+        build: hire_rewards::adapter::build::<VisitCount>,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hire_core::{ActionSpace, ObsSpace};
+    use hire_core::{ActionSpace, IntrinsicReward, ObsSpace, RewardContext, Transition};
 
     fn ctx(n: usize) -> RewardContext {
         RewardContext {
@@ -167,7 +143,7 @@ mod tests {
     }
 
     fn run(mode: CountMode, next: &[[u8; 2]; 3], done: &[[bool; 2]; 3]) -> Vec<f32> {
-        let mut r = VisitCount::new(&ctx(2), CountConfig { mode, rwd_norm: RewardNorm::None });
+        let mut r = VisitCount::new(&ctx(2), CountConfig { mode, rwd_norm: RewardNorm::None }).unwrap();
         let mut rollout = Rollout::new(3, 2, ObsSpace::image(1, 1, 1, 10.0), ActionSpace { n: 3 });
         for t in 0..3 {
             let tr = Transition {
@@ -202,5 +178,21 @@ mod tests {
         let done = [[false; 2]; 3];
         let out = run(CountMode::Lifelong, &next, &done);
         assert_eq!(out, vec![1.0, 1.0 / 2f32.sqrt(), 1.0, 1.0 / 3f32.sqrt(), 1.0 / 2f32.sqrt(), 1.0]);
+    }
+
+    #[test]
+    fn tables_survive_save_and_load() {
+        let (c, cfg) = (ctx(2), CountConfig { mode: CountMode::Lifelong, rwd_norm: RewardNorm::None });
+        let mut a = VisitCount::new(&c, cfg.clone()).unwrap();
+        let mut r = Rollout::new(3, 2, ObsSpace::image(1, 1, 1, 10.0), ActionSpace { n: 3 });
+        r.next_obs = hire_core::ObsData::U8(vec![1, 1, 2, 1, 2, 3]);
+        a.compute(&r).unwrap();
+        let dir = std::env::temp_dir().join(format!("hire-count-state-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        a.save(&dir).unwrap();
+        let mut b = VisitCount::new(&c, cfg).unwrap();
+        b.load(&dir).unwrap();
+        assert_eq!(a.compute(&r).unwrap().data, b.compute(&r).unwrap().data);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{State, Trainer};
+use super::state::{State, Trainer};
 use crate::config::PpoConfig;
 use hire_core::{Error, Result, RewardHook, VecEnv};
 

@@ -79,9 +79,8 @@ impl RewardHook for CountHook {
                 *m.at_mut(t, i) = 1.0 / (c as f32).sqrt();
             }
         }
-        let components =
-            vec![ComponentStats { name: "count".into(), mean: m.mean(), std: m.std(), update: Default::default() }];
-        Ok(HookOutput { fused: m, components, compute_s: 0.0, update_s: 0.0 })
+        let components = vec![ComponentStats { name: "count".into(), mean: m.mean(), std: m.std() }];
+        Ok(HookOutput { fused: m, components, compute_s: 0.0 })
     }
     fn save(&self, dir: &Path) -> Result<()> {
         let mut v: Vec<(u64, u32)> = self.counts.iter().map(|(k, v)| (*k, *v)).collect();

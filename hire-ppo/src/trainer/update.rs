@@ -1,47 +1,20 @@
-//! The PPO loop, in the order of CleanRL's ppo.py: rollout, (intrinsic rewards), GAE, epochs of
-//! shuffled minibatches, metrics; plus warm-up, phases and checkpoints.
+//! One PPO update, in the order of CleanRL's ppo.py: rollout, (intrinsic rewards), GAE, epochs of
+//! shuffled minibatches, metrics; plus the warm-up before the first and acting for evaluation.
 
 use std::ops::ControlFlow;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use candle_core::Tensor;
-use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, argmax, sample_categorical};
-use crate::config::{Mixing, Phase, PpoConfig, RewardMode};
+use super::state::Trainer;
+use crate::agent::{argmax, sample_categorical};
+use crate::config::RewardMode;
 use crate::gae::{GaeInput, gae, next_values};
 use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
-use crate::metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, Timing};
-use crate::rng::Pcg32;
-
-mod checkpoint;
-pub(crate) use checkpoint::FORMAT;
-use hire_core::space::ObsDtype;
-use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, VecEnv};
-use hire_nn::{Adam, AdamConfig, HireResultExt};
-
-/// Counters and RNG streams: everything besides networks that a resumed run needs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct State {
-    /// Index of the next update.
-    update: u64,
-    global_step: u64,
-    phase: Phase,
-    mode: RewardMode,
-    /// Learning-rate annealing runs from `phase_start_update` over `phase_updates` updates.
-    phase_start_update: u64,
-    phase_updates: u64,
-    /// Actions and minibatch shuffles.
-    rng: Pcg32,
-    /// Sampling in [`Trainer::act`], kept apart so evaluation does not perturb training.
-    eval_rng: Pcg32,
-    /// Warm-up done and envs reset with `env_seed`.
-    started: bool,
-    env_seed: u64,
-    episode_start: Vec<bool>,
-    episodes: EpisodeWindow,
-}
+use crate::metrics::{ComponentMetric, MetricsRecord, Timing};
+use hire_core::hybrid::HookOutput;
+use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, Transition};
+use hire_nn::HireResultExt;
 
 /// One minibatch of rollout rows, as the loss takes it.
 struct Minibatch {
@@ -62,150 +35,7 @@ struct Stream {
     weight: f32,
 }
 
-/// PPO training of one agent on one vector env with one intrinsic-reward hook.
-pub struct Trainer {
-    cfg: PpoConfig,
-    env: Box<dyn VecEnv>,
-    hook: Box<dyn RewardHook>,
-    agent: Agent,
-    opt: Adam,
-    st: State,
-    rollout: Rollout,
-    /// Log-probability of the taken action, `T x N`.
-    logp: Vec<f32>,
-    /// Rollout values, `T x N x heads`.
-    values: Vec<f32>,
-    /// Every action since the envs were reset with `env_seed`: the env state a resume replays
-    /// (the `VecEnv` trait has no state save).
-    action_log: Vec<u32>,
-    checkpoint_dir: Option<PathBuf>,
-}
-
-impl std::fmt::Debug for Trainer {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Trainer").field("update", &self.st.update).field("global_step", &self.st.global_step).finish()
-    }
-}
-
-fn updates_for(steps: u64, batch: usize) -> u64 {
-    steps.div_ceil(batch as u64).max(1)
-}
-
 impl Trainer {
-    /// A fresh agent for `env` (whose `num_envs` must equal `cfg.num_envs`). Nothing is stepped
-    /// until the first [`train_until`](Self::train_until).
-    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, hook: Box<dyn RewardHook>) -> Result<Self> {
-        cfg.validate()?;
-        if env.num_envs() != cfg.num_envs {
-            return Err(Error::Config(format!(
-                "`num_envs` is {} but the env has {} envs",
-                cfg.num_envs,
-                env.num_envs()
-            )));
-        }
-        let space = env.obs_space();
-        let actions = env.action_space().n;
-        if actions == 0 {
-            return Err(Error::Env("the env has no actions".into()));
-        }
-        let scale = if cfg.obs_scale > 0.0 {
-            cfg.obs_scale as f32
-        } else if space.dtype == ObsDtype::U8 && space.high >= 255.0 {
-            1.0 / 255.0
-        } else {
-            1.0
-        };
-        let kind = cfg.encoder_kind(&space)?;
-        // Two-head mixing needs the second head only when there is an intrinsic reward at all.
-        let heads = if cfg.mixing == Mixing::TwoHead && !hook.is_extrinsic() { 2 } else { 1 };
-        let device = hire_nn::device(hire_core::Device::Cpu)?;
-        // Separate streams: weights, training (actions, shuffles), evaluation.
-        let mut init_rng = Pcg32::new(cfg.seed, 1);
-        let agent = Agent::new(&space, actions, kind, cfg.latent, heads, scale, &device, &mut init_rng)?;
-        let opt = Adam::new(&agent.varmap, AdamConfig { lr: cfg.lr, eps: cfg.adam_eps, ..Default::default() })?;
-        let (t, n) = (cfg.num_steps, cfg.num_envs);
-        let st = State {
-            update: 0,
-            global_step: 0,
-            phase: Phase::Train,
-            mode: cfg.mode,
-            phase_start_update: 0,
-            phase_updates: updates_for(cfg.total_steps, cfg.batch_size()),
-            rng: Pcg32::new(cfg.seed, 2),
-            eval_rng: Pcg32::new(cfg.seed, 3),
-            started: false,
-            env_seed: cfg.seed,
-            episode_start: vec![true; n],
-            episodes: EpisodeWindow::new(100),
-        };
-        let rollout = Rollout::new(t, n, space, env.action_space());
-        Ok(Self {
-            logp: vec![0.0; t * n],
-            values: vec![0.0; t * n * heads],
-            cfg,
-            env,
-            hook,
-            agent,
-            opt,
-            st,
-            rollout,
-            action_log: Vec::new(),
-            checkpoint_dir: None,
-        })
-    }
-
-    /// The configuration in use.
-    pub fn config(&self) -> &PpoConfig {
-        &self.cfg
-    }
-    /// Index of the next update (= updates done).
-    pub fn update_index(&self) -> u64 {
-        self.st.update
-    }
-    /// Environment steps done (warm-up not counted).
-    pub fn global_step(&self) -> u64 {
-        self.st.global_step
-    }
-    /// Current phase.
-    pub fn phase(&self) -> Phase {
-        self.st.phase
-    }
-    /// Current reward mode.
-    pub fn mode(&self) -> RewardMode {
-        self.st.mode
-    }
-    /// The last-100-episodes window.
-    pub fn episodes(&self) -> &EpisodeWindow {
-        &self.st.episodes
-    }
-    /// The network (for inspection and custom evaluation).
-    pub fn agent(&self) -> &Agent {
-        &self.agent
-    }
-    /// The reward hook.
-    pub fn hook(&self) -> &dyn RewardHook {
-        self.hook.as_ref()
-    }
-    /// Reward component names (CSV columns).
-    pub fn component_names(&self) -> Vec<String> {
-        self.hook.component_names()
-    }
-
-    /// Write a checkpoint every `checkpoint_every` updates and at the end of each
-    /// [`train_until`](Self::train_until) into `dir` (replaced atomically each time).
-    pub fn set_checkpoint_dir(&mut self, dir: Option<PathBuf>) {
-        self.checkpoint_dir = dir;
-    }
-
-    /// Start a new phase (e.g. pre-training on intrinsic rewards, then fine-tuning on extrinsic
-    /// ones): the learning rate anneals afresh over `steps`; counters and the agent carry on.
-    pub fn set_phase(&mut self, phase: Phase, mode: RewardMode, steps: u64) {
-        self.st.phase = phase;
-        self.st.mode = mode;
-        self.st.phase_start_update = self.st.update;
-        self.st.phase_updates = updates_for(steps, self.cfg.batch_size());
-    }
-
     /// Does this update call the reward hook?
     fn uses_hook(&self) -> bool {
         self.st.mode != RewardMode::Extrinsic && !self.hook.is_extrinsic()
@@ -310,7 +140,6 @@ impl Trainer {
         let (fused, components) = if use_hook {
             let out = self.hook.compute(&self.rollout)?;
             time.reward_compute_s = out.compute_s;
-            time.reward_update_s = out.update_s;
             if out.fused.steps != t_len || out.fused.envs != n {
                 return Err(Error::Invalid(format!(
                     "reward hook returned {}x{}, expected {t_len}x{n}",
@@ -332,10 +161,11 @@ impl Trainer {
 
         let tp = Instant::now();
         let (advantages, returns) = self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
+        let gae_s = tp.elapsed().as_secs_f64();
 
-        // ---- PPO epochs over shuffled minibatches.
-        let (stats, grad_norm) = self.optimise(&advantages, &returns)?;
-        time.ppo_s = tp.elapsed().as_secs_f64();
+        // ---- PPO epochs over shuffled minibatches, beside the reward modules' training.
+        let (stats, grad_norm, ppo_s, update_s) = self.optimise_beside_hook(use_hook, &advantages, &returns)?;
+        (time.ppo_s, time.reward_update_s) = (gae_s + ppo_s, update_s);
 
         let ev = explained_variance(&self.values, &returns, heads);
         let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
@@ -501,8 +331,50 @@ impl Trainer {
         Ok((adv, ret))
     }
 
+    /// The PPO update and the hook's training on the same rollout: on two threads when the run
+    /// has more than one, else one after the other. They share nothing (the hook reads the
+    /// rollout, PPO its own buffers), so the result is the same either way. Returns the loss
+    /// statistics, the grad norm, and the seconds of each side.
+    fn optimise_beside_hook(
+        &mut self,
+        use_hook: bool,
+        advantages: &[f32],
+        returns: &[f32],
+    ) -> Result<(LossStats, f32, f64, f64)> {
+        let empty = Rollout::new(0, 0, self.rollout.obs_space.clone(), self.rollout.action_space);
+        let rollout = std::mem::replace(&mut self.rollout, empty);
+        let mut hook = std::mem::replace(&mut self.hook, Box::new(Detached));
+        let parallel = self.cfg.resolved_threads() > 1;
+        let mut run_hook = || -> Result<f64> {
+            let t = Instant::now();
+            hook.update(&rollout)?;
+            Ok(t.elapsed().as_secs_f64())
+        };
+        let mut run_ppo = || -> Result<(LossStats, f32, f64)> {
+            let t = Instant::now();
+            let (stats, grad_norm) = self.optimise(&rollout, advantages, returns)?;
+            Ok((stats, grad_norm, t.elapsed().as_secs_f64()))
+        };
+        let (ppo, hook_s) = if !use_hook {
+            (run_ppo(), Ok(0.0))
+        } else if parallel {
+            std::thread::scope(|s| {
+                let h = s.spawn(run_hook);
+                let p = run_ppo();
+                (p, h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            })
+        } else {
+            let u = run_hook();
+            (run_ppo(), u)
+        };
+        self.rollout = rollout;
+        self.hook = hook;
+        let ((stats, grad_norm, ppo_s), hook_s) = (ppo?, hook_s?);
+        Ok((stats, grad_norm, ppo_s, hook_s))
+    }
+
     /// `update_epochs` passes of shuffled minibatches; mean loss statistics and grad norm.
-    fn optimise(&mut self, advantages: &[f32], returns: &[f32]) -> Result<(LossStats, f32)> {
+    fn optimise(&mut self, r: &Rollout, advantages: &[f32], returns: &[f32]) -> Result<(LossStats, f32)> {
         let b = self.cfg.batch_size();
         let mb = self.cfg.minibatch_size;
         let coefs = LossCoefs {
@@ -521,23 +393,7 @@ impl Trainer {
             let mut epoch_kl = 0f32;
             let mut epoch_n = 0usize;
             for chunk in inds.chunks(mb) {
-                let b = self.minibatch(chunk, advantages, returns)?;
-                let (logits, values, tape) = self.agent.forward_train(&b.obs).hire()?;
-                let input = LossInput {
-                    logits: &logits,
-                    values: &values,
-                    actions: &b.actions,
-                    old_logp: &b.old_logp,
-                    advantages: &b.advantages,
-                    returns: &b.returns,
-                    old_values: &b.old_values,
-                };
-                let (loss, s) = ppo_loss(&input, &coefs).hire()?;
-                if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
-                    return Err(Error::NonFinite("PPO loss".into()));
-                }
-                // Global gradient-norm clipping, then Adam.
-                let gn = self.opt.backward_step_with(&loss, tape, Some(self.cfg.max_grad_norm))?;
+                let (s, gn) = self.minibatch_step(r, chunk, advantages, returns, &coefs)?;
                 sum.add(&s);
                 grad_sum += gn;
                 count += 1;
@@ -553,30 +409,77 @@ impl Trainer {
         Ok((sum.divided(c), grad_sum / c))
     }
 
-    /// The rollout rows `rows` as one minibatch of tensors. Advantage normalisation happens
-    /// here, per minibatch (`norm_adv`), as CleanRL's ppo.py.
-    fn minibatch(&self, rows: &[usize], advantages: &[f32], returns: &[f32]) -> Result<Minibatch> {
-        let (m, heads, len) = (rows.len(), self.agent.heads(), self.rollout.obs_len());
-        let dev = &self.agent.device;
-        let obs = self.rollout.obs.as_ref();
-        let mut x = vec![0f32; m * len];
-        for (j, &k) in rows.iter().enumerate() {
-            obs.slice(k * len, (k + 1) * len).to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
-        }
+    /// One minibatch: the loss, its gradients in micro-batches of `micro_batch_size` rows (each
+    /// part's loss weighted by its share, so the summed gradients are the minibatch's), global
+    /// gradient-norm clipping, one Adam step. Returns the loss statistics and the grad norm.
+    fn minibatch_step(
+        &mut self,
+        r: &Rollout,
+        rows: &[usize],
+        advantages: &[f32],
+        returns: &[f32],
+        coefs: &LossCoefs,
+    ) -> Result<(LossStats, f32)> {
+        // Advantage normalisation, per minibatch (`norm_adv`), as CleanRL's ppo.py.
         let mut adv: Vec<f32> = rows.iter().map(|&k| advantages[k]).collect();
         if self.cfg.norm_adv {
             normalize_advantages(&mut adv);
         }
+        let micro = match self.cfg.micro_batch_size {
+            0 => rows.len(),
+            m => m.min(rows.len()),
+        };
+        let (mut grads, mut stats) = (None, LossStats::default());
+        for (part, part_adv) in rows.chunks(micro).zip(adv.chunks(micro)) {
+            let b = self.minibatch(r, part, part_adv, returns)?;
+            let (logits, values, tape) = self.agent.forward_train(&b.obs).hire()?;
+            let input = LossInput {
+                logits: &logits,
+                values: &values,
+                actions: &b.actions,
+                old_logp: &b.old_logp,
+                advantages: &b.advantages,
+                returns: &b.returns,
+                old_values: &b.old_values,
+            };
+            let (loss, s) = ppo_loss(&input, coefs).hire()?;
+            if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
+                return Err(Error::NonFinite("PPO loss".into()));
+            }
+            let share = rows.len() as f64 / part.len() as f64;
+            let loss = if part.len() == rows.len() { loss } else { (loss / share).hire()? };
+            stats.add(&s.divided(share as f32));
+            let g = hire_nn::tape::backward(&loss, tape).hire()?;
+            match grads.as_mut() {
+                None => grads = Some(g),
+                Some(acc) => hire_nn::optim::accumulate_grads(acc, &g, self.opt.vars())?,
+            }
+        }
+        let mut grads = grads.ok_or_else(|| Error::Invalid("an empty minibatch".into()))?;
+        // Global gradient-norm clipping, then Adam.
+        let gn = self.opt.clip_and_step(&mut grads, Some(self.cfg.max_grad_norm))?;
+        Ok((stats, gn))
+    }
+
+    /// The rollout rows `rows` as one (micro-)batch of tensors, with their advantages.
+    fn minibatch(&self, r: &Rollout, rows: &[usize], advantages: &[f32], returns: &[f32]) -> Result<Minibatch> {
+        let (m, heads, len) = (rows.len(), self.agent.heads(), r.obs_len());
+        let dev = &self.agent.device;
+        let obs = r.obs.as_ref();
+        let mut x = vec![0f32; m * len];
+        for (j, &k) in rows.iter().enumerate() {
+            obs.slice(k * len, (k + 1) * len).to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
+        }
         let per_head = |v: &[f32]| -> Vec<f32> {
             rows.iter().flat_map(|&k| v[k * heads..(k + 1) * heads].iter().copied()).collect()
         };
-        let actions: Vec<u32> = rows.iter().map(|&k| self.rollout.actions[k]).collect();
+        let actions: Vec<u32> = rows.iter().map(|&k| r.actions[k]).collect();
         let old_logp: Vec<f32> = rows.iter().map(|&k| self.logp[k]).collect();
         Ok(Minibatch {
             obs: self.agent.input_from_vec(x, m)?,
             actions: Tensor::from_vec(actions, (m, 1), dev).hire()?,
             old_logp: Tensor::from_vec(old_logp, m, dev).hire()?,
-            advantages: Tensor::from_vec(adv, m, dev).hire()?,
+            advantages: Tensor::from_vec(advantages.to_vec(), m, dev).hire()?,
             returns: Tensor::from_vec(per_head(returns), (m, heads), dev).hire()?,
             old_values: Tensor::from_vec(per_head(&self.values), (m, heads), dev).hire()?,
         })
@@ -598,6 +501,36 @@ impl Trainer {
                 (if greedy { argmax(row) } else { sample_categorical(row, self.st.eval_rng.uniform_f32()) }) as u32
             })
             .collect())
+    }
+}
+
+/// Stands in for the trainer's hook while the real one trains on another thread.
+struct Detached;
+
+impl RewardHook for Detached {
+    fn is_extrinsic(&self) -> bool {
+        true
+    }
+    fn component_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+    fn watch(&mut self, _: &Transition<'_>) -> Result<()> {
+        Ok(())
+    }
+    fn wants_obs_warmup(&self) -> bool {
+        false
+    }
+    fn warmup(&mut self, _: ObsRef<'_>, _: usize) -> Result<()> {
+        Ok(())
+    }
+    fn compute(&mut self, r: &Rollout) -> Result<HookOutput> {
+        Err(Error::Invalid(format!("the reward hook is detached (rollout {})", r.update)))
+    }
+    fn save(&self, _: &std::path::Path) -> Result<()> {
+        Ok(())
+    }
+    fn load(&mut self, _: &std::path::Path) -> Result<()> {
+        Ok(())
     }
 }
 
