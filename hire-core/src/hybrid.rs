@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fusion::Fusion;
 use crate::registry;
-use crate::reward::{IntrinsicReward, RewardContext, UpdateStats};
+use crate::reward::{IntrinsicReward, RewardContext, UpdateJob, UpdateStats};
 use crate::rollout::{RewardMatrix, Rollout, Transition};
 use crate::space::ObsRef;
 use crate::spec::Spec;
@@ -52,8 +52,12 @@ pub trait RewardHook: Send {
     fn update(&mut self, _rollout: &Rollout) -> Result<Vec<(String, UpdateStats)>> {
         Ok(Vec::new())
     }
-    /// How many threads the hook may use: `compute` spreads the modules over `threads`, `update`
-    /// over `threads - 1` (one runs the PPO update meanwhile).
+    /// [`update`](Self::update) as independent jobs, longest first (by the last run), for the
+    /// trainer's workers to share with its PPO update. Default: one job.
+    fn update_jobs<'a>(&'a mut self, rollout: &'a Rollout) -> Vec<UpdateJob<'a>> {
+        vec![Box::new(move || self.update(rollout).map(drop))]
+    }
+    /// How many threads `compute` may spread the modules over.
     fn set_threads(&mut self, _threads: usize) {}
     fn save(&self, dir: &Path) -> Result<()>;
     fn load(&mut self, dir: &Path) -> Result<()>;
@@ -70,8 +74,10 @@ pub struct HybridReward {
     modules: Vec<Box<dyn IntrinsicReward>>,
     root: Option<Node>,
     threads: usize,
-    /// Each module's last `compute` and `update` seconds: how the next ones are spread.
-    cost: Vec<(f64, f64)>,
+    /// Each module's last `compute` seconds: how the next ones are spread.
+    cost: Vec<f64>,
+    /// Seconds of each module's update parts, last run: the order of the next update's jobs.
+    part_cost: Vec<Vec<f64>>,
 }
 
 impl std::fmt::Debug for HybridReward {
@@ -136,8 +142,8 @@ impl HybridReward {
             modules.push((entry.build)(&c, &cfg)?);
         }
         let root = Self::node(spec, &names)?;
-        let cost = vec![(0.0, 0.0); modules.len()];
-        Ok(Self { spec: spec.clone(), modules, root, threads: 1, cost })
+        let (cost, part_cost) = (vec![0.0; modules.len()], vec![Vec::new(); modules.len()]);
+        Ok(Self { spec: spec.clone(), modules, root, threads: 1, cost, part_cost })
     }
 
     fn node(spec: &Spec, names: &[String]) -> Result<Option<Node>> {
@@ -249,8 +255,7 @@ impl RewardHook for HybridReward {
 
     fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput> {
         let t = std::time::Instant::now();
-        let costs: Vec<f64> = self.cost.iter().map(|c| c.0).collect();
-        let scored = on_workers(&mut self.modules, &costs, self.threads, |m| {
+        let scored = on_workers(&mut self.modules, &self.cost, self.threads, |m| {
             let t = std::time::Instant::now();
             let r = m.compute(rollout)?;
             Ok((r, t.elapsed().as_secs_f64()))
@@ -268,7 +273,7 @@ impl RewardHook for HybridReward {
             if !r.is_finite() {
                 return Err(Error::NonFinite(format!("reward {}", m.name())));
             }
-            self.cost[k].0 = secs;
+            self.cost[k] = secs;
             components.push(ComponentStats { name: m.name().to_string(), mean: r.mean(), std: r.std() });
             parts.push(r);
         }
@@ -280,20 +285,31 @@ impl RewardHook for HybridReward {
     }
 
     fn update(&mut self, rollout: &Rollout) -> Result<Vec<(String, UpdateStats)>> {
-        let costs: Vec<f64> = self.cost.iter().map(|c| c.1).collect();
-        let trained = on_workers(&mut self.modules, &costs, self.threads.saturating_sub(1), |m| {
-            let t = std::time::Instant::now();
-            let s = m.update(rollout)?;
-            Ok((m.name().to_string(), s, t.elapsed().as_secs_f64()))
-        })?;
-        Ok(trained
-            .into_iter()
-            .enumerate()
-            .map(|(k, (name, s, secs))| {
-                self.cost[k].1 = secs;
-                (name, s)
-            })
-            .collect())
+        self.modules.iter_mut().map(|m| Ok((m.name().to_string(), m.update(rollout)?))).collect()
+    }
+
+    /// Every module's update parts, each timed into `part_cost`, longest first by the last run.
+    fn update_jobs<'a>(&'a mut self, rollout: &'a Rollout) -> Vec<UpdateJob<'a>> {
+        let mut jobs: Vec<(f64, UpdateJob<'a>)> = Vec::new();
+        for (m, costs) in self.modules.iter_mut().zip(self.part_cost.iter_mut()) {
+            let parts = m.update_parts(rollout);
+            costs.resize(parts.len(), 0.0);
+            for (part, cost) in parts.into_iter().zip(costs.iter_mut()) {
+                let last = *cost;
+                jobs.push((
+                    last,
+                    Box::new(move || {
+                        let t = std::time::Instant::now();
+                        part()?;
+                        *cost = t.elapsed().as_secs_f64();
+                        Ok(())
+                    }),
+                ));
+            }
+        }
+        // A stable sort: equal costs (the first update) keep the module order.
+        jobs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        jobs.into_iter().map(|(_, j)| j).collect()
     }
 
     fn set_threads(&mut self, threads: usize) {

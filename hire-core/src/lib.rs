@@ -35,7 +35,7 @@ pub use error::{Error, Result};
 pub use fusion::{Fusion, FusionEntry};
 pub use hybrid::{HybridReward, RewardHook};
 pub use layout::{env_dir_name, run_dir, spec_run_dir};
-pub use reward::{Device, IntrinsicReward, RewardContext, RewardEntry, UpdateStats};
+pub use reward::{Device, IntrinsicReward, RewardContext, RewardEntry, UpdateJob, UpdateStats};
 pub use rollout::{RewardMatrix, Rollout, Transition};
 pub use run::RunRequest;
 pub use space::{ActionSpace, ObsData, ObsDtype, ObsRef, ObsSpace};

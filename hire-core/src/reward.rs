@@ -35,6 +35,9 @@ pub struct UpdateStats {
     pub losses: Vec<(String, f32)>,
 }
 
+/// A piece of training that may run on any thread (it borrows only what it trains).
+pub type UpdateJob<'a> = Box<dyn FnOnce() -> Result<()> + Send + 'a>;
+
 /// An intrinsic reward module with the paper's life cycle.
 ///
 /// Per env step the loop calls [`watch`](Self::watch) (episodic memories live there); per rollout it
@@ -66,6 +69,12 @@ pub trait IntrinsicReward: Send {
     /// Train the module's networks on the rollout (one epoch by default config).
     fn update(&mut self, _rollout: &Rollout) -> Result<UpdateStats> {
         Ok(UpdateStats::default())
+    }
+
+    /// [`update`](Self::update) as parts that touch disjoint state, so they may run on different
+    /// threads (a module made of modules, as NGU, gives one per part). Default: one part.
+    fn update_parts<'a>(&'a mut self, rollout: &'a Rollout) -> Vec<UpdateJob<'a>> {
+        vec![Box::new(move || self.update(rollout).map(drop))]
     }
 
     /// Write the whole state (networks, optimisers, normalisers, memories) under `dir`.

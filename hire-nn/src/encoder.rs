@@ -44,6 +44,83 @@ pub enum EncoderKind {
     Mlp,
 }
 
+/// A configured encoder: `auto` (picked from the observation space by the caller's rule, e.g.
+/// [`EncoderKind::for_policy`] or [`EncoderKind::for_rewards`]) or a named kind.
+///
+/// In TOML and JSON a string: `auto` or an encoder name ([`EncoderKind::name`]), in any case;
+/// written back in lower case. Any other string is a one-line error naming the valid values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum EncoderChoice {
+    #[default]
+    Auto,
+    /// This encoder, whatever the space.
+    Kind(EncoderKind),
+}
+
+impl EncoderChoice {
+    /// The name used in configs (`auto`, `minigrid`, `espeholt`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EncoderChoice::Auto => "auto",
+            EncoderChoice::Kind(k) => k.name(),
+        }
+    }
+
+    /// The named kind, or `auto`'s.
+    pub fn or_auto(self, auto: EncoderKind) -> EncoderKind {
+        match self {
+            EncoderChoice::Auto => auto,
+            EncoderChoice::Kind(k) => k,
+        }
+    }
+
+    /// `auto` or an encoder name, ignoring case; the error message names the valid values.
+    pub fn parse(s: &str) -> std::result::Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(EncoderChoice::Auto);
+        }
+        match EncoderKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s)) {
+            Some(k) => Ok(EncoderChoice::Kind(k)),
+            None => Err(format!(
+                "`auto` or an encoder name ({}) expected, got `{s}`",
+                EncoderKind::ALL.map(|k| k.name()).join(", ")
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for EncoderChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for EncoderChoice {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        EncoderChoice::parse(s).map_err(Error::Config)
+    }
+}
+
+impl From<EncoderKind> for EncoderChoice {
+    fn from(k: EncoderKind) -> Self {
+        EncoderChoice::Kind(k)
+    }
+}
+
+impl Serialize for EncoderChoice {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for EncoderChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        EncoderChoice::parse(&s).map_err(serde::de::Error::custom)
+    }
+}
+
 impl EncoderKind {
     /// All kinds, for listings and benches.
     pub const ALL: [EncoderKind; 6] = [

@@ -23,6 +23,28 @@ pub enum Init {
     Torch,
 }
 
+/// The name of an [`Init`] in configs (the reward modules' `weight_init`), with its gain a field
+/// of its own (`init_gain`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum InitKind {
+    #[default]
+    Orthogonal,
+    Default,
+    Torch,
+}
+
+impl InitKind {
+    /// The [`Init`] of this kind (`gain` is used by `orthogonal` only).
+    pub fn with_gain(self, gain: f64) -> Init {
+        match self {
+            InitKind::Orthogonal => Init::Orthogonal { gain },
+            InitKind::Default => Init::Default,
+            InitKind::Torch => Init::Torch,
+        }
+    }
+}
+
 impl Init {
     /// Orthogonal with gain sqrt 2 (ReLU layers).
     pub fn relu() -> Self {

@@ -33,8 +33,8 @@ pub mod tape;
 
 pub use alloc::keep_freed_memory;
 pub use backend::{HireResultExt, candle_error, device};
-pub use encoder::{Encoder, EncoderKind};
-pub use init::Init;
+pub use encoder::{Encoder, EncoderChoice, EncoderKind};
+pub use init::{Init, InitKind};
 pub use layers::{Builder, Conv2d, Linear};
 pub use obs::obs_to_tensor;
 pub use optim::{Adam, AdamConfig, clip_grad_norm, sorted_vars};

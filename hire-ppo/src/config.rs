@@ -45,83 +45,9 @@ impl Mixing {
     }
 }
 
-/// The policy encoder (`PpoConfig::network`): chosen from the observation space, or named.
-///
-/// In TOML and JSON a string: `auto` or an encoder name ([`EncoderKind::name`]: `minigrid`,
-/// `espeholt`, `mnih`, `impala`, `nature`, `mlp`), in any case; written back in lower case. Any
-/// other string is a one-line error naming the valid values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum Network {
-    /// [`EncoderKind::for_policy`] of the env's observation space.
-    #[default]
-    Auto,
-    /// This encoder, whatever the space.
-    Encoder(EncoderKind),
-}
-
-impl Network {
-    /// The name used in configs (`auto`, `minigrid`, `espeholt`, ...).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Network::Auto => "auto",
-            Network::Encoder(k) => k.name(),
-        }
-    }
-
-    /// The encoder for an observation space.
-    pub fn resolve(self, space: &hire_core::ObsSpace) -> EncoderKind {
-        match self {
-            Network::Auto => EncoderKind::for_policy(space),
-            Network::Encoder(k) => k,
-        }
-    }
-
-    /// `auto` or an encoder name, ignoring case; the error message names the valid values.
-    fn parse(s: &str) -> std::result::Result<Self, String> {
-        if s.eq_ignore_ascii_case("auto") {
-            return Ok(Network::Auto);
-        }
-        match EncoderKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s)) {
-            Some(k) => Ok(Network::Encoder(k)),
-            None => Err(format!(
-                "`network` must be `auto` or an encoder name ({}), got `{s}`",
-                EncoderKind::ALL.map(|k| k.name()).join(", ")
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for Network {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl std::str::FromStr for Network {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        Network::parse(s).map_err(Error::Config)
-    }
-}
-
-impl From<EncoderKind> for Network {
-    fn from(k: EncoderKind) -> Self {
-        Network::Encoder(k)
-    }
-}
-
-impl Serialize for Network {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.serialize_str(self.as_str())
-    }
-}
-
-impl<'de> Deserialize<'de> for Network {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        Network::parse(&s).map_err(serde::de::Error::custom)
-    }
-}
+/// The policy encoder (`PpoConfig::network`): `auto` ([`EncoderKind::for_policy`] of the env's
+/// observation space) or a named encoder, as the reward modules' `encoder`.
+pub type Network = hire_nn::EncoderChoice;
 
 /// Training phase, recorded in every metrics line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -290,8 +216,9 @@ impl PpoConfig {
             lr: 5e-4,
             gamma: 0.999,
             minibatch_size: 2048,
-            // IMPALA on 2048 frames of 64x64x3 holds gigabytes of activations at once.
-            micro_batch_size: 256,
+            // IMPALA on 2048 frames of 64x64x3 at once holds ~14 GB of activations; in parts of 64
+            // the peak RSS of a run is under 2 GB and the update is faster (README, Procgen).
+            micro_batch_size: 64,
             update_epochs: 3,
             clip_coef: 0.2,
             vf_clip: 0.2,
@@ -371,7 +298,11 @@ impl PpoConfig {
         } else {
             format!("{key} = {}", toml::Value::String(value.to_string()))
         };
-        *self = Self::from_toml_over(self, &text)?;
+        // A value the field's type refuses says so without the field's name: add it.
+        *self = Self::from_toml_over(self, &text).map_err(|e| match e {
+            Error::Config(m) if !m.contains(&format!("`{key}`")) => Error::Config(format!("`{key}`: {m}")),
+            e => e,
+        })?;
         Ok(())
     }
 
@@ -382,7 +313,7 @@ impl PpoConfig {
 
     /// The policy encoder for an obs space (`network`, or the space's default when `auto`).
     pub fn encoder_kind(&self, space: &hire_core::ObsSpace) -> EncoderKind {
-        self.network.resolve(space)
+        self.network.or_auto(EncoderKind::for_policy(space))
     }
 
     /// Samples per rollout.
@@ -550,7 +481,7 @@ mod tests {
             ("num_steps", "100000000", "num_envs * num_steps is at most"),
             ("minibatch_size", "100000", "`minibatch_size` must be at most"),
             ("kappa", "1", "`kappa` must be in [0, 1)"),
-            ("network", "resnet", "`network` must be"),
+            ("network", "resnet", "`network`: `auto` or an encoder name"),
         ];
         for (k, v, want) in cases {
             let e = c.clone().set(k, v).unwrap_err().to_string();

@@ -12,7 +12,7 @@ use crate::agent::{Agent, argmax, sample_categorical};
 use crate::config::PpoConfig;
 use crate::rng::Pcg32;
 
-use crate::trainer::FORMAT;
+use crate::trainer::{FORMAT, POLICY_FORMAT};
 
 #[derive(Deserialize)]
 struct Meta {
@@ -48,9 +48,9 @@ fn read_meta(dir: &Path) -> Result<Meta> {
     let sp = dir.join("state.json");
     let text = std::fs::read_to_string(&sp).map_err(|e| Error::io(&sp, e))?;
     let meta: Meta = serde_json::from_str(&text).map_err(|e| Error::Config(format!("{}: {e}", sp.display())))?;
-    if meta.format != FORMAT {
+    if !(POLICY_FORMAT..=FORMAT).contains(&meta.format) {
         return Err(Error::Config(format!(
-            "{}: checkpoint format {} (this build reads {FORMAT})",
+            "{}: checkpoint format {} (this build reads {POLICY_FORMAT} to {FORMAT})",
             sp.display(),
             meta.format
         )));

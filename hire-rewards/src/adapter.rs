@@ -23,14 +23,13 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
 use hire_core::norm::{ObsNorm, RewardNorm, RewardScaler};
 use hire_core::{Error, IntrinsicReward, ObsRef, ObsSpace, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
-use hire_nn::{Builder, Encoder, EncoderKind, HireResultExt, Init, Tape};
+use hire_nn::{Builder, Encoder, EncoderChoice, EncoderKind, HireResultExt, Init, InitKind, Tape};
 use rand::rngs::StdRng;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::common::{
-    EncoderChoice, ObsNormalizer, WeightInit, check, check_rollout, latent_for, load_json, parse_config, rng,
-    save_json, update_seed,
+    ObsNormalizer, check, check_rollout, encoder_kind, latent_for, load_json, parse_config, rng, save_json, update_seed,
 };
 use crate::nets::{self, Mlp, Trained, load_varmap, save_varmap};
 
@@ -62,7 +61,7 @@ pub struct Network {
     /// otherwise.
     pub latent: Option<usize>,
     pub encoder: EncoderChoice,
-    pub weight_init: WeightInit,
+    pub weight_init: InitKind,
     pub init_gain: f64,
 }
 
@@ -71,7 +70,7 @@ impl Default for Network {
         Self {
             latent: None,
             encoder: EncoderChoice::Auto,
-            weight_init: WeightInit::Orthogonal,
+            weight_init: InitKind::Orthogonal,
             init_gain: std::f64::consts::SQRT_2,
         }
     }
@@ -357,13 +356,13 @@ impl<F: Formula> Module<F> {
         check(ctx.num_envs > 0, "num_envs", "must be at least 1")?;
         check(ctx.action_space.n > 0, "action_space", "needs at least one action")?;
         let dev = hire_nn::device(ctx.device)?;
-        let kind = net.encoder.resolve(&ctx.obs_space);
+        let kind = encoder_kind(net.encoder, &ctx.obs_space);
         let mut s = Setup {
             ctx,
             dev: dev.clone(),
             kind,
             latent: latent_for(net.latent, kind, F::LATENT),
-            init: net.weight_init.to_nn(net.init_gain),
+            init: net.weight_init.with_gain(net.init_gain),
             trained: VarMap::new(),
             frozen: VarMap::new(),
             rng: rng(ctx.seed),

@@ -7,70 +7,22 @@ use std::path::Path;
 use candle_core::{Device, Tensor};
 use hire_core::norm::{ObsNorm, RunningMeanStd};
 use hire_core::{Error, ObsData, ObsRef, ObsSpace, Result, Rollout};
-use hire_nn::{EncoderKind, HireResultExt, Init};
+use hire_nn::{EncoderChoice, EncoderKind, HireResultExt};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-/// Which observation encoder a module builds (`auto` picks from the observation space).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum EncoderChoice {
-    /// `minigrid` for small symbolic images (7 x 7 x 3), `mnih` for frames (64 x 64, 84 x 84),
-    /// `mlp` for vectors.
-    #[default]
-    Auto,
-    /// The authors' MiniGrid encoder: conv 2x2 16/32/64, ReLU, flatten, Linear 512, ReLU.
-    Minigrid,
-    /// The library's default image encoder (Nature-CNN shape, output ReLU'd).
-    Mnih,
-    /// The library's 4-layer "espeholt" CNN (ELU), light.
-    Espeholt,
-    /// Linear(obs, 256) -> ReLU -> Linear(256, latent).
-    Mlp,
-}
-
-impl EncoderChoice {
-    /// Resolve `auto` against the observation space (hire-nn checks that the network fits).
-    pub fn resolve(self, space: &ObsSpace) -> EncoderKind {
-        match self {
-            EncoderChoice::Auto => EncoderKind::for_rewards(space),
-            EncoderChoice::Minigrid => EncoderKind::Minigrid,
-            EncoderChoice::Mnih => EncoderKind::Mnih,
-            EncoderChoice::Espeholt => EncoderKind::Espeholt,
-            EncoderChoice::Mlp => EncoderKind::Mlp,
-        }
-    }
+/// The encoder a module builds: the configured one, `auto` picking from the observation space
+/// (`minigrid` for small symbolic images, `mnih` for frames, `mlp` for vectors).
+pub fn encoder_kind(choice: EncoderChoice, space: &ObsSpace) -> EncoderKind {
+    choice.or_auto(EncoderKind::for_rewards(space))
 }
 
 /// The latent size: the configured one, or 512 with the MiniGrid encoder (the authors' MiniGrid
 /// runs) and the library's per-module default otherwise.
 pub fn latent_for(cfg: Option<usize>, enc: EncoderKind, library_default: usize) -> usize {
     cfg.unwrap_or(if enc == EncoderKind::Minigrid { 512 } else { library_default })
-}
-
-/// Weight initialisation of a module's networks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum WeightInit {
-    /// Orthogonal with `init_gain`, zero biases (hire's default for every module).
-    #[default]
-    Orthogonal,
-    /// The library's "default" uniform init.
-    Default,
-    /// PyTorch's real default.
-    Torch,
-}
-
-impl WeightInit {
-    pub fn to_nn(self, gain: f64) -> Init {
-        match self {
-            WeightInit::Orthogonal => Init::Orthogonal { gain },
-            WeightInit::Default => Init::Default,
-            WeightInit::Torch => Init::Torch,
-        }
-    }
 }
 
 /// Per-module observation normaliser: running standardisation clipped to ±5, or division by the
@@ -286,10 +238,13 @@ mod tests {
 
     #[test]
     fn encoder_auto_follows_the_space() {
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(7, 7, 3, 10.0)), EncoderKind::Minigrid);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(64, 64, 3, 255.0)), EncoderKind::Mnih);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::image(84, 84, 4, 255.0)), EncoderKind::Mnih);
-        assert_eq!(EncoderChoice::Auto.resolve(&ObsSpace::vector(8)), EncoderKind::Mlp);
+        let auto = |s: &ObsSpace| encoder_kind(EncoderChoice::Auto, s);
+        assert_eq!(auto(&ObsSpace::image(7, 7, 3, 10.0)), EncoderKind::Minigrid);
+        assert_eq!(auto(&ObsSpace::image(64, 64, 3, 255.0)), EncoderKind::Mnih);
+        assert_eq!(auto(&ObsSpace::image(84, 84, 4, 255.0)), EncoderKind::Mnih);
+        assert_eq!(auto(&ObsSpace::vector(8)), EncoderKind::Mlp);
+        let espeholt = EncoderChoice::Kind(EncoderKind::Espeholt);
+        assert_eq!(encoder_kind(espeholt, &ObsSpace::image(7, 7, 3, 10.0)), EncoderKind::Espeholt);
         assert_eq!(latent_for(None, EncoderKind::Minigrid, 128), 512);
         assert_eq!(latent_for(None, EncoderKind::Mnih, 32), 32);
     }

@@ -14,7 +14,7 @@
 use std::path::Path;
 
 use hire_core::norm::{ObsNorm, RewardNorm, RunningMeanStd};
-use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateStats};
+use hire_core::{IntrinsicReward, ObsRef, Result, RewardContext, RewardMatrix, Rollout, UpdateJob, UpdateStats};
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Network, Norms, Registered, Training};
@@ -97,7 +97,7 @@ impl Ngu {
     pub fn new(ctx: &RewardContext, cfg: NguConfig) -> Result<Self> {
         cfg.validate()?;
         // The library builds both parts at latent 32 (NGU's default), MiniGrid 512.
-        let kind = cfg.net.encoder.resolve(&ctx.obs_space);
+        let kind = encoder_kind(cfg.net.encoder, &ctx.obs_space);
         let (e, l) = cfg.parts(Some(latent_for(None, kind, 32)));
         let mut lctx = ctx.clone();
         lctx.seed = ctx.seed.wrapping_add(0x5EED);
@@ -144,6 +144,12 @@ impl IntrinsicReward for Ngu {
         let mut s = self.episodic.update(r)?;
         s.losses.extend(self.lifelong.update(r)?.losses);
         Ok(s)
+    }
+
+    /// The two parts share nothing: they may train on different threads.
+    fn update_parts<'a>(&'a mut self, r: &'a Rollout) -> Vec<UpdateJob<'a>> {
+        let (episodic, lifelong) = (&mut self.episodic, &mut self.lifelong);
+        vec![Box::new(move || episodic.update(r).map(drop)), Box::new(move || lifelong.update(r).map(drop))]
     }
 
     fn save(&self, dir: &Path) -> Result<()> {

@@ -9,8 +9,13 @@ use super::state::{State, Trainer};
 use crate::config::PpoConfig;
 use hire_core::{Error, Result, RewardHook, VecEnv};
 
-/// Checkpoint format version (bumped on incompatible changes; 2: `mixing` replaced `two_head`).
-pub(crate) const FORMAT: u32 = 2;
+/// Checkpoint format version (bumped on incompatible changes; 2: `mixing` replaced `two_head`;
+/// 3: the reward modules' state files are the adapter's, `nets` and `frozen`).
+pub(crate) const FORMAT: u32 = 3;
+
+/// The oldest format whose policy weights [`crate::Policy::load`] still reads (format 3 changed
+/// only the reward modules' files).
+pub(crate) const POLICY_FORMAT: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 struct CheckpointMeta {

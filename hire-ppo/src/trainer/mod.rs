@@ -8,5 +8,5 @@ mod checkpoint;
 mod state;
 mod update;
 
-pub(crate) use checkpoint::FORMAT;
+pub(crate) use checkpoint::{FORMAT, POLICY_FORMAT};
 pub use state::Trainer;

@@ -1,7 +1,9 @@
 //! One PPO update, in the order of CleanRL's ppo.py: rollout, (intrinsic rewards), GAE, epochs of
 //! shuffled minibatches, metrics; plus the warm-up before the first and acting for evaluation.
 
+use std::collections::VecDeque;
 use std::ops::ControlFlow;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use candle_core::Tensor;
@@ -13,7 +15,7 @@ use crate::gae::{GaeInput, gae, next_values};
 use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
 use crate::metrics::{ComponentMetric, MetricsRecord, Timing};
 use hire_core::hybrid::HookOutput;
-use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, Transition};
+use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, Transition, UpdateJob};
 use hire_nn::HireResultExt;
 
 /// One minibatch of rollout rows, as the loss takes it.
@@ -331,10 +333,12 @@ impl Trainer {
         Ok((adv, ret))
     }
 
-    /// The PPO update and the hook's training on the same rollout: on two threads when the run
-    /// has more than one, else one after the other. They share nothing (the hook reads the
-    /// rollout, PPO its own buffers), so the result is the same either way. Returns the loss
-    /// statistics, the grad norm, and the seconds of each side.
+    /// The PPO update and the hook's training on the same rollout. With more than one thread the
+    /// hook's jobs (a module, or a part of one, each) go to the other workers, longest first,
+    /// and this thread joins them once PPO is done; with one, they run before PPO. They share
+    /// nothing (the hook reads the rollout, PPO its own buffers), so the result is the same
+    /// either way. Returns the loss statistics, the grad norm, and the seconds of PPO and of the
+    /// hook's jobs (summed over threads).
     fn optimise_beside_hook(
         &mut self,
         use_hook: bool,
@@ -344,12 +348,7 @@ impl Trainer {
         let empty = Rollout::new(0, 0, self.rollout.obs_space.clone(), self.rollout.action_space);
         let rollout = std::mem::replace(&mut self.rollout, empty);
         let mut hook = std::mem::replace(&mut self.hook, Box::new(Detached));
-        let parallel = self.cfg.resolved_threads() > 1;
-        let mut run_hook = || -> Result<f64> {
-            let t = Instant::now();
-            hook.update(&rollout)?;
-            Ok(t.elapsed().as_secs_f64())
-        };
+        let threads = self.cfg.resolved_threads();
         let mut run_ppo = || -> Result<(LossStats, f32, f64)> {
             let t = Instant::now();
             let (stats, grad_norm) = self.optimise(&rollout, advantages, returns)?;
@@ -357,14 +356,21 @@ impl Trainer {
         };
         let (ppo, hook_s) = if !use_hook {
             (run_ppo(), Ok(0.0))
-        } else if parallel {
+        } else if threads > 1 {
+            let queue = Mutex::new(VecDeque::from(hook.update_jobs(&rollout)));
             std::thread::scope(|s| {
-                let h = s.spawn(run_hook);
+                let helpers: Vec<_> = (1..threads).map(|_| s.spawn(|| run_jobs(&queue))).collect();
                 let p = run_ppo();
-                (p, h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                let mut busy = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
+                for h in helpers {
+                    let theirs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                    busy = busy.and_then(|a| Ok(a + theirs?));
+                }
+                (p, busy)
             })
         } else {
-            let u = run_hook();
+            let t = Instant::now();
+            let u = hook.update(&rollout).map(|_| t.elapsed().as_secs_f64());
             (run_ppo(), u)
         };
         self.rollout = rollout;
@@ -501,6 +507,18 @@ impl Trainer {
                 (if greedy { argmax(row) } else { sample_categorical(row, self.st.eval_rng.uniform_f32()) }) as u32
             })
             .collect())
+    }
+}
+
+/// Take jobs from `queue` until it is empty (stopping at the first error); the seconds spent.
+fn run_jobs(queue: &Mutex<VecDeque<UpdateJob<'_>>>) -> Result<f64> {
+    let t = Instant::now();
+    loop {
+        let job = queue.lock().unwrap_or_else(std::sync::PoisonError::into_inner).pop_front();
+        match job {
+            Some(job) => job()?,
+            None => return Ok(t.elapsed().as_secs_f64()),
+        }
     }
 }
 
