@@ -316,6 +316,17 @@ impl PpoConfig {
         self.network.or_auto(EncoderKind::for_policy(space))
     }
 
+    /// The observation multiplier (`obs_scale`, or for 0: 1/255 for u8 frames, 1 otherwise).
+    pub fn obs_scale_for(&self, space: &hire_core::ObsSpace) -> f32 {
+        if self.obs_scale > 0.0 {
+            self.obs_scale as f32
+        } else if space.dtype == hire_core::space::ObsDtype::U8 && space.high >= 255.0 {
+            1.0 / 255.0
+        } else {
+            1.0
+        }
+    }
+
     /// Samples per rollout.
     pub fn batch_size(&self) -> usize {
         self.num_envs * self.num_steps

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use hire_core::{Error, ObsDtype, ObsRef, ObsSpace, Result};
+use hire_core::{Error, ObsRef, ObsSpace, Result};
 use serde::Deserialize;
 
 use crate::agent::{Agent, argmax, sample_categorical};
@@ -75,13 +75,7 @@ impl Policy {
             return Err(Error::Env("the env has no actions".into()));
         }
         // As the trainer builds its agent: the same scale, encoder and heads.
-        let scale = if cfg.obs_scale > 0.0 {
-            cfg.obs_scale as f32
-        } else if obs_space.dtype == ObsDtype::U8 && obs_space.high >= 255.0 {
-            1.0 / 255.0
-        } else {
-            1.0
-        };
+        let scale = cfg.obs_scale_for(obs_space);
         let kind = cfg.encoder_kind(obs_space);
         let device = hire_nn::device(hire_core::Device::Cpu)?;
         let model = dir.join("model.safetensors");

@@ -10,7 +10,6 @@ use crate::agent::Agent;
 use crate::config::{Mixing, Phase, PpoConfig, RewardMode};
 use crate::metrics::EpisodeWindow;
 use crate::rng::Pcg32;
-use hire_core::space::ObsDtype;
 use hire_core::{Error, Result, RewardHook, Rollout, VecEnv};
 use hire_nn::{Adam, AdamConfig};
 
@@ -83,13 +82,7 @@ impl Trainer {
         if actions == 0 {
             return Err(Error::Env("the env has no actions".into()));
         }
-        let scale = if cfg.obs_scale > 0.0 {
-            cfg.obs_scale as f32
-        } else if space.dtype == ObsDtype::U8 && space.high >= 255.0 {
-            1.0 / 255.0
-        } else {
-            1.0
-        };
+        let scale = cfg.obs_scale_for(&space);
         let kind = cfg.encoder_kind(&space);
         // Two-head mixing needs the second head only when there is an intrinsic reward at all.
         let heads = if cfg.mixing == Mixing::TwoHead && !hook.is_extrinsic() { 2 } else { 1 };

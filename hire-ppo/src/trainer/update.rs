@@ -335,7 +335,7 @@ impl Trainer {
 
     /// The PPO update and the hook's training on the same rollout. With more than one thread the
     /// hook's jobs (a module, or a part of one, each) go to the other workers, longest first,
-    /// and this thread joins them once PPO is done; with one, they run before PPO. They share
+    /// and this thread joins them once PPO is done; with one, this thread runs them before PPO. They share
     /// nothing (the hook reads the rollout, PPO its own buffers), so the result is the same
     /// either way. Returns the loss statistics, the grad norm, and the seconds of PPO and of the
     /// hook's jobs (summed over threads).
@@ -354,24 +354,26 @@ impl Trainer {
             let (stats, grad_norm) = self.optimise(&rollout, advantages, returns)?;
             Ok((stats, grad_norm, t.elapsed().as_secs_f64()))
         };
-        let (ppo, hook_s) = if !use_hook {
-            (run_ppo(), Ok(0.0))
-        } else if threads > 1 {
-            let queue = Mutex::new(VecDeque::from(hook.update_jobs(&rollout)));
-            std::thread::scope(|s| {
-                let helpers: Vec<_> = (1..threads).map(|_| s.spawn(|| run_jobs(&queue))).collect();
-                let p = run_ppo();
-                let mut busy = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
-                for h in helpers {
-                    let theirs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-                    busy = busy.and_then(|a| Ok(a + theirs?));
-                }
-                (p, busy)
-            })
-        } else {
-            let t = Instant::now();
-            let u = hook.update(&rollout).map(|_| t.elapsed().as_secs_f64());
-            (run_ppo(), u)
+        // One queue of the hook's jobs either way: with more threads the other workers take them
+        // while PPO runs, and this thread joins in after; with one, this thread runs them first.
+        let (ppo, hook_s) = {
+            let jobs = if use_hook { hook.update_jobs(&rollout) } else { Vec::new() };
+            let queue = Mutex::new(VecDeque::from(jobs));
+            if threads > 1 && use_hook {
+                std::thread::scope(|s| {
+                    let helpers: Vec<_> = (1..threads).map(|_| s.spawn(|| run_jobs(&queue))).collect();
+                    let p = run_ppo();
+                    let mut busy = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
+                    for h in helpers {
+                        let theirs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                        busy = busy.and_then(|a| Ok(a + theirs?));
+                    }
+                    (p, busy)
+                })
+            } else {
+                let u = run_jobs(&queue);
+                (run_ppo(), u)
+            }
         };
         self.rollout = rollout;
         self.hook = hook;
