@@ -6,6 +6,9 @@
 //! this repository):
 //! MultiRoom-N6, 32 envs x 32 steps, minibatch 256, the library's 'espeholt' encoder for the
 //! policy and every module (latent 128), no observation normalisation in the modules.
+//! `--peer --network minigrid` keeps that shape with the MiniGrid encoder (latent 512) for the
+//! policy and every module instead: the networks the authors ran on MiniGrid
+//! (`scripts/bench-vs-peer.sh ... minigrid` swaps the same encoder into the peer).
 
 use std::ops::ControlFlow;
 use std::sync::Arc;
@@ -24,14 +27,17 @@ pub struct BenchArgs {
     /// Env id (default MiniGrid-MultiRoom-N6-v0, the peer's).
     #[arg(long, default_value = "MultiRoom-N6")]
     pub env: String,
-    /// Environment steps per row.
-    #[arg(long, default_value_t = 16_384)]
-    pub steps: u64,
-    #[arg(long, default_value_t = 32)]
-    pub num_envs: usize,
-    /// Policy network: `auto` (hire's default for the obs space) or `espeholt` (the peer's).
-    #[arg(long, default_value = "auto")]
-    pub network: String,
+    /// Environment steps per row (default: 16,384, and at least two rollouts of the preset).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Envs (default: 32 on MiniGrid, the peer's shape; the preset's elsewhere, e.g. Procgen's
+    /// 64 and ALE's 8).
+    #[arg(long)]
+    pub num_envs: Option<usize>,
+    /// Policy network: `auto` (hire's default for the obs space), `minigrid` or `espeholt` (the
+    /// peer's). With `--peer` it is also every module's encoder (default `espeholt`).
+    #[arg(long)]
+    pub network: Option<String>,
     /// The peer benchmark's configuration (see the module docs).
     #[arg(long)]
     pub peer: bool,
@@ -64,15 +70,27 @@ fn rows(a: &BenchArgs) -> Result<Vec<Spec>, Failure> {
     Ok(out)
 }
 
+/// The envs and steps per row: as given, else the defaults of [`BenchArgs`].
+fn budget(a: &BenchArgs) -> Result<(Option<usize>, u64), Failure> {
+    let probe = RunRequest::new("extrinsic", a.env.clone(), a.seed);
+    let num_envs = a.num_envs.or((probe.preset_name() == "minigrid").then_some(32));
+    let rollout = resolve_request(&RunRequest { num_envs, ..probe })?.ppo.batch_size() as u64;
+    Ok((num_envs, a.steps.unwrap_or((2 * rollout).max(16_384))))
+}
+
 pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
     let specs = rows(&a)?;
-    let network = if a.peer { "espeholt".to_string() } else { a.network.clone() };
+    let (num_envs, steps_per_row) = budget(&a)?;
+    let network = a.network.clone().unwrap_or_else(|| if a.peer { "espeholt" } else { "auto" }.to_string());
+    // The peer's modules are at latent 128 on its espeholt nets; the authors' MiniGrid runs put
+    // every module at 512 (reference: the README's "Speed" section).
+    let module_latent = if network == "espeholt" { 128 } else { 512 };
     say!(
-        "hire bench: {} on {}, {} steps per row, {} envs, network {network}, threads {}",
+        "hire bench: {} on {}, {} steps per row, {} envs, network {network}, GEMM threads {}",
         if a.peer { "peer configuration" } else { "hire defaults" },
         a.env,
-        a.steps,
-        a.num_envs,
+        steps_per_row,
+        num_envs.map_or_else(|| "the preset's".to_string(), |n| n.to_string()),
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "?".into())
     );
     say!(
@@ -95,15 +113,18 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
             set.extend(["minibatch_size=256".into(), "num_steps=32".into(), "anneal_lr=false".into()]);
             for r in spec.rewards() {
                 set.extend([
-                    format!("{r}.encoder=\"espeholt\""),
-                    format!("{r}.latent=128"),
+                    format!("{r}.encoder=\"{network}\""),
+                    format!("{r}.latent={module_latent}"),
                     format!("{r}.obs_norm=\"none\""),
                 ]);
             }
         }
         let req = RunRequest {
-            steps: Some(a.steps),
-            num_envs: Some(a.num_envs),
+            steps: Some(steps_per_row),
+            num_envs,
+            // The ALE-5 preset pre-trains without the extrinsic reward; a bench row times the
+            // ordinary (fine-tuning) phase.
+            pretrain_steps: Some(0),
             set,
             out: "bench".into(),
             quiet: true,
@@ -115,9 +136,11 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
         let mut t = Timing::default();
         let mut steps = 0u64;
         let mut first = true;
-        trainer.train_until(a.steps, &mut |r| {
-            // The first update pays one-off costs (allocation, warm caches); leave it out.
-            if !first {
+        // The first update pays one-off costs (allocation, warm caches); leave it out, unless
+        // the budget is a single rollout.
+        let single = steps_per_row <= (rc.ppo.num_envs * rc.ppo.num_steps) as u64;
+        trainer.train_until(steps_per_row, &mut |r| {
+            if !first || single {
                 t.env_s += r.time.env_s;
                 t.inference_s += r.time.inference_s;
                 t.reward_compute_s += r.time.reward_compute_s;
