@@ -6,12 +6,15 @@
 #   ENVS=DoorKey-8x8 SEEDS=0..3 scripts/study-minigrid.sh   # one step of it
 #
 # Variables: ENVS, SEEDS, STEPS, SPECS (;-separated), JOBS, NUM_ENVS, OUT (a `.../runs`
-# directory; the report goes beside it), EXTRA (more `hire run` arguments), HIRE (a binary).
+# directory; the report goes beside it), EXTRA (more `hire run` arguments), HIRE (a binary),
+# EVERY (keep every EVERY-th metrics line, 8 by default; 1 keeps them all).
 #
 # `hire sweep` skips every run that already has a summary.json, so the study can be run in steps
 # (each step committed: summary.json and metrics.jsonl of every run, never checkpoints) and
 # continued from a fresh clone. Networks: the library's small `espeholt` encoder (latent 128) for
 # the policy and every module, ~5x cheaper than the MiniGrid encoder; rollouts 32 envs x 32 steps.
+# The committed runs of hire's current defaults are under docs/study-minigrid/v2/runs; the older
+# docs/study-minigrid/runs hold the study of the earlier two-head defaults (the page's §4).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,7 +23,8 @@ SEEDS="${SEEDS:-0..5}"
 STEPS="${STEPS:-1000000}"
 JOBS="${JOBS:-2}"
 NUM_ENVS="${NUM_ENVS:-32}"
-OUT="${OUT:-docs/study-minigrid/runs}"
+OUT="${OUT:-docs/study-minigrid/v2/runs}"
+EVERY="${EVERY:-8}"
 SPECS="${SPECS:-extrinsic;C(N,R,I);N;R;I;E;S(N,R,I);M(N,R,I);P(N,R,I)}"
 # Extra `hire run` arguments, e.g. EXTRA="--set mixing=paper" for the paper's literal formula.
 EXTRA="${EXTRA:-}"
@@ -43,5 +47,18 @@ start=$(date +%s)
     --jobs "$JOBS" --threads 1 --out "$OUT" -- --num-envs "$NUM_ENVS" "${nets[@]}" $EXTRA
 # Checkpoints are for resuming interrupted runs; the study keeps only the small files.
 find "$OUT" -type d -name checkpoints -prune -exec rm -rf {} +
+# ...and every EVERY-th line of each metrics.jsonl (updates 0, EVERY, 2 EVERY, ... and the last):
+# the curves read at most 100 steps, and a 1M-step run logs ~1,000 updates. Idempotent, so a
+# study continued later thins only what is new. The CSV copy of the metrics and the TensorBoard
+# event files (the same numbers again) are dropped.
+find "$OUT" \( -name metrics.csv -o -name 'events.out.tfevents.*' \) -delete
+find "$OUT" -name metrics.jsonl -print0 | while IFS= read -r -d '' f; do
+    awk -v every="$EVERY" '{ line[NR] = $0 } END {
+        for (i = 1; i <= NR; i++) {
+            u = -1
+            if (match(line[i], /"update":[0-9]+/)) u = substr(line[i], RSTART + 9, RLENGTH - 9) + 0
+            if (u % every == 0 || i == NR) print line[i]
+        } }' "$f" > "$f.thin" && mv "$f.thin" "$f"
+done
 "$HIRE" report "$OUT" --out "${OUT%/runs}/report"
 echo "study step done in $(( $(date +%s) - start )) s: envs $ENVS, seeds $SEEDS, $STEPS steps"

@@ -10,15 +10,25 @@ use std::path::Path;
 use std::process::Command;
 
 fn run(spec: &str, env: &str, steps: u64, seed: u64, extra: &[&str], out: &Path) -> serde_json::Value {
+    run_shaped(spec, env, (16, 128), steps, seed, extra, out)
+}
+
+/// [`run`] with rollouts of `envs x num_steps`.
+fn run_shaped(
+    spec: &str,
+    env: &str,
+    (envs, num_steps): (usize, usize),
+    steps: u64,
+    seed: u64,
+    extra: &[&str],
+    out: &Path,
+) -> serde_json::Value {
     let mut args: Vec<String> = ["run", spec, "--env", env, "--steps", &steps.to_string(), "--seed", &seed.to_string()]
         .iter()
         .map(|s| s.to_string())
         .collect();
-    args.extend(
-        ["--num-envs", "16", "--set", "num_steps=128", "--set", "network=espeholt", "--threads", "1", "--quiet"]
-            .iter()
-            .map(|s| s.to_string()),
-    );
+    args.extend(["--num-envs".into(), envs.to_string(), "--set".into(), format!("num_steps={num_steps}")]);
+    args.extend(["--set", "network=espeholt", "--threads", "1", "--quiet"].iter().map(|s| s.to_string()));
     for m in ["ngu", "re3", "icm", "e3b"] {
         args.extend(["--set".into(), format!("{m}.encoder=espeholt"), "--set".into(), format!("{m}.latent=128")]);
     }
@@ -54,6 +64,19 @@ fn cycle_n_r_i_with_defaults_reaches_0_8_on_doorkey_5x5_within_500k_steps() {
     let ret = s["return_mean"].as_f64().unwrap();
     let success = s["success_rate"].as_f64().unwrap();
     assert!(ret >= 0.8 && success >= 0.9, "last-100-episode return {ret:.3}, success {success:.2}");
+}
+
+/// A single novelty reward with hire's defaults solves the sparse DoorKey-8x8 in 1M steps, in the
+/// shape of the MiniGrid study (32 envs x 32 steps; docs/study-minigrid.md, §2: NGU 1.00 success
+/// on seeds 0-2, extrinsic-only PPO 0.00 on seed 0). With the earlier two-head defaults
+/// (`norm_adv_bonus = true`, `int_norm = "none"`) the same run ends near 0.01: the normalised
+/// advantage makes the policy chase the bonus's noise and its entropy collapses.
+#[test]
+fn ngu_with_defaults_solves_doorkey_8x8_within_1m_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run_shaped("N", "DoorKey-8x8", (32, 32), 1_000_000, 0, &[], tmp.path());
+    let success = s["success_rate"].as_f64().unwrap();
+    assert!(success >= 0.8, "last-100-episode success {success:.2}, return {}", s["return_mean"]);
 }
 
 fn metrics_last(out: &Path) -> serde_json::Value {

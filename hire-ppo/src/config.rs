@@ -28,6 +28,8 @@ pub enum Mixing {
     /// unclipped), and the policy follows `c_ext * A_ext + c_int * A_int`, as RND (Burda et al.
     /// 2019) and CleanRL's RND PPO do. Ending an episode then costs the agent no future bonus,
     /// so the bonus no longer pays it to avoid the goal (see the README's faithfulness table).
+    /// `f(I)` is scaled by `int_norm` first, and the mixed advantage is normalised per
+    /// minibatch only with `norm_adv_bonus`.
     #[default]
     TwoHead,
     /// The paper's eq. (2) literally: `r = ext_scale * E + beta_u * f(I)` before GAE, one value
@@ -43,6 +45,19 @@ impl Mixing {
             Mixing::Paper => "paper",
         }
     }
+}
+
+/// How the intrinsic stream of two-head mixing is scaled before `beta_u` weighs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntNorm {
+    /// hire's default: `f(I)` divided by a running std of its discounted return, per env, as
+    /// RND (Burda et al. 2019) does. Every reward and every fusion then reaches the critic at the
+    /// same scale, so `beta` alone sets the bonus's weight (docs/study-minigrid.md, §2).
+    #[default]
+    ReturnStd,
+    /// `f(I)` as the fusion gives it (the modules' own normalisers only).
+    None,
 }
 
 /// The policy encoder (`PpoConfig::network`): `auto` ([`EncoderKind::for_policy`] of the env's
@@ -98,8 +113,12 @@ pub struct PpoConfig {
     /// for frames.
     pub micro_batch_size: usize,
     pub update_epochs: usize,
-    /// Normalise advantages per minibatch.
+    /// Normalise advantages per minibatch (see [`PpoConfig::normalises_advantages`]).
     pub norm_adv: bool,
+    /// Two-head mixing with both rewards: normalise the mixed advantage `c_ext A_ext + c_int
+    /// A_int` per minibatch too (false, the default). While the goal is unseen `A_ext` is ~0,
+    /// and normalising would blow the bonus's noise up to unit scale whatever `beta` is.
+    pub norm_adv_bonus: bool,
     /// Policy ratio clip.
     pub clip_coef: f64,
     /// Clip the value loss (range `vf_clip`).
@@ -122,6 +141,8 @@ pub struct PpoConfig {
     /// Two-head mixing: intrinsic returns cut at episode ends (true) or continuing across them
     /// (false, the default, as RND).
     pub int_episodic: bool,
+    /// Two-head mixing: how `f(I)` is scaled before `beta_u` (`return-std`, the default, or `none`).
+    pub int_norm: IntNorm,
     /// Two-head mixing: discount of the intrinsic stream.
     pub gamma_int: f64,
     /// Advantage weights of the two-head critic: `c_ext * A_ext + c_int * A_int`.
@@ -178,6 +199,7 @@ impl PpoConfig {
             micro_batch_size: 0,
             update_epochs: 4,
             norm_adv: true,
+            norm_adv_bonus: false,
             clip_coef: 0.1,
             clip_vloss: true,
             vf_clip: 0.1,
@@ -192,6 +214,7 @@ impl PpoConfig {
             ext_scale: 1.0,
             mixing: Mixing::TwoHead,
             int_episodic: false,
+            int_norm: IntNorm::ReturnStd,
             gamma_int: 0.99,
             c_ext: 2.0,
             c_int: 1.0,
@@ -343,6 +366,15 @@ impl PpoConfig {
     /// Warm-up steps per env actually used.
     pub fn warmup_steps_per_env(&self) -> usize {
         if self.warmup_steps == 0 { 20 * self.num_steps } else { self.warmup_steps }
+    }
+
+    /// Is the advantage normalised per minibatch, for a critic of `heads` value heads in reward
+    /// `mode`? As CleanRL (`norm_adv`) when the policy follows one signal: one head (extrinsic
+    /// only, or the paper's eq. 2), intrinsic-only pre-training, extrinsic-only fine-tuning.
+    /// When it follows the extrinsic and the intrinsic advantage side by side, only with
+    /// `norm_adv_bonus`: then `beta` keeps the weight it gives the bonus.
+    pub fn normalises_advantages(&self, heads: usize, mode: RewardMode) -> bool {
+        self.norm_adv && (heads == 1 || mode != RewardMode::Mixed || self.norm_adv_bonus)
     }
 
     /// `beta_u = beta0 * (1 - kappa)^u`.
@@ -504,6 +536,26 @@ mod tests {
         assert_eq!(c.mixing, Mixing::Paper);
         let e = c.clone().set("mixing", "one-head").unwrap_err().to_string();
         assert!(e.contains("two-head") && e.contains("paper") && !e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn advantages_are_normalised_unless_the_policy_follows_both_streams() {
+        let mut c = PpoConfig::minigrid();
+        assert!(c.normalises_advantages(1, RewardMode::Mixed), "one head: the paper's eq. 2 or extrinsic only");
+        assert!(c.normalises_advantages(1, RewardMode::Extrinsic));
+        assert!(!c.normalises_advantages(2, RewardMode::Mixed), "two heads, both rewards: unnormalised");
+        assert!(c.normalises_advantages(2, RewardMode::Intrinsic), "pre-training follows one signal");
+        assert!(c.normalises_advantages(2, RewardMode::Extrinsic), "fine-tuning follows one signal");
+        c.set("norm_adv_bonus", "true").unwrap();
+        assert!(c.normalises_advantages(2, RewardMode::Mixed));
+        c.set("norm_adv", "false").unwrap();
+        for (h, m) in [(1, RewardMode::Mixed), (2, RewardMode::Mixed), (2, RewardMode::Intrinsic)] {
+            assert!(!c.normalises_advantages(h, m), "norm_adv = false turns it off everywhere");
+        }
+        c.set("int_norm", "none").unwrap();
+        assert_eq!(c.int_norm, IntNorm::None);
+        let e = c.clone().set("int_norm", "rms").unwrap_err().to_string();
+        assert!(e.contains("return-std") && e.contains("none") && !e.contains('\n'), "{e}");
     }
 
     #[test]

@@ -36,6 +36,7 @@
 
 pub mod agent;
 pub mod config;
+pub mod filter;
 pub mod gae;
 pub mod loss;
 pub mod metrics;
@@ -45,7 +46,7 @@ pub mod rng;
 pub mod tensorboard;
 pub mod trainer;
 
-pub use config::{Mixing, Network, Phase, PpoConfig, RewardMode};
+pub use config::{IntNorm, Mixing, Network, Phase, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use policy::{Policy, load_policy};

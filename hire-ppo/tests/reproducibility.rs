@@ -66,6 +66,9 @@ fn resumed_run_equals_the_uninterrupted_one() {
     let head = run(&mut first, 3 * 64);
     drop(first);
     assert!(ck.join("state.json").exists() && ck.join("model.safetensors").exists() && ck.join("hook").is_dir());
+    // The intrinsic return filter travels with the state (two-head mixing is the default).
+    let state = std::fs::read_to_string(ck.join("state.json")).unwrap();
+    assert!(state.contains("\"int_filter\"") && state.contains("\"format\": 4"), "{state}");
     // No temp or old directories are left next to the checkpoint.
     assert_eq!(std::fs::read_dir(dir.path().join("checkpoints")).unwrap().count(), 1);
 

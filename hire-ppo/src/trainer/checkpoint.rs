@@ -10,11 +10,12 @@ use crate::config::PpoConfig;
 use hire_core::{Error, Result, RewardHook, VecEnv};
 
 /// Checkpoint format version (bumped on incompatible changes; 2: `mixing` replaced `two_head`;
-/// 3: the reward modules' state files are the adapter's, `nets` and `frozen`).
-pub(crate) const FORMAT: u32 = 3;
+/// 3: the reward modules' state files are the adapter's, `nets` and `frozen`; 4: the state holds
+/// the intrinsic return filter).
+pub(crate) const FORMAT: u32 = 4;
 
-/// The oldest format whose policy weights [`crate::Policy::load`] still reads (format 3 changed
-/// only the reward modules' files).
+/// The oldest format whose policy weights [`crate::Policy::load`] still reads (formats 3 and 4
+/// changed only the reward modules' files and the trainer's state).
 pub(crate) const POLICY_FORMAT: u32 = 2;
 
 #[derive(Serialize, Deserialize)]

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
 use crate::config::{Mixing, Phase, PpoConfig, RewardMode};
+use crate::filter::ReturnFilter;
 use crate::metrics::EpisodeWindow;
 use crate::rng::Pcg32;
 use hire_core::{Error, Result, RewardHook, Rollout, VecEnv};
@@ -33,6 +34,10 @@ pub(super) struct State {
     pub(super) env_seed: u64,
     pub(super) episode_start: Vec<bool>,
     pub(super) episodes: EpisodeWindow,
+    /// The intrinsic stream's return filter (`int_norm = "return-std"`). `default` so that a
+    /// format-3 `state.json` still parses and `resume` refuses it by its format number.
+    #[serde(default)]
+    pub(super) int_filter: ReturnFilter,
 }
 
 /// PPO training of one agent on one vector env with one intrinsic-reward hook.
@@ -105,6 +110,7 @@ impl Trainer {
             env_seed: cfg.seed,
             episode_start: vec![true; n],
             episodes: EpisodeWindow::new(100),
+            int_filter: ReturnFilter::default(),
         };
         let rollout = Rollout::new(t, n, space, env.action_space());
         Ok(Self {

@@ -10,7 +10,7 @@ use candle_core::Tensor;
 
 use super::state::Trainer;
 use crate::agent::{argmax, sample_categorical};
-use crate::config::RewardMode;
+use crate::config::{IntNorm, RewardMode};
 use crate::gae::{GaeInput, gae, next_values};
 use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
 use crate::metrics::{ComponentMetric, MetricsRecord, Timing};
@@ -139,7 +139,7 @@ impl Trainer {
         self.rollout_steps(use_hook, &mut time)?;
 
         // ---- Intrinsic rewards, computed by the hook on the finished rollout.
-        let (fused, components) = if use_hook {
+        let (mut fused, components) = if use_hook {
             let out = self.hook.compute(&self.rollout)?;
             time.reward_compute_s = out.compute_s;
             if out.fused.steps != t_len || out.fused.envs != n {
@@ -161,7 +161,11 @@ impl Trainer {
             (None, Vec::new())
         };
 
+        let intrinsic_mean = fused.as_ref().map(|f| f.mean()).unwrap_or(0.0);
         let tp = Instant::now();
+        if let Some(f) = fused.as_mut() {
+            self.scale_intrinsic(&mut f.data);
+        }
         let (advantages, returns) = self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
         let gae_s = tp.elapsed().as_secs_f64();
 
@@ -195,7 +199,7 @@ impl Trainer {
             grad_norm,
             lr,
             beta,
-            intrinsic_mean: fused.as_ref().map(|f| f.mean()).unwrap_or(0.0),
+            intrinsic_mean,
             components,
             time,
         })
@@ -248,6 +252,17 @@ impl Trainer {
             self.st.global_step += n as u64;
         }
         Ok(())
+    }
+
+    /// Two-head mixing's scale of `f(I)` before `beta` (`int_norm`): divided in place by the
+    /// running std of its discounted return (`gamma_int`; restarting at episode starts when
+    /// `int_episodic`). One head (the paper's eq. 2) leaves `f(I)` as the fusion gave it.
+    fn scale_intrinsic(&mut self, fused: &mut [f32]) {
+        if self.agent.heads() == 1 || self.cfg.int_norm == IntNorm::None {
+            return;
+        }
+        let restart = self.cfg.int_episodic.then_some(self.rollout.episode_start.as_slice());
+        self.st.int_filter.scale(fused, self.cfg.num_envs, self.cfg.gamma_int, restart);
     }
 
     /// The critic's reward streams, one per value head. Paper mixing: one episodic stream
@@ -428,9 +443,10 @@ impl Trainer {
         returns: &[f32],
         coefs: &LossCoefs,
     ) -> Result<(LossStats, f32)> {
-        // Advantage normalisation, per minibatch (`norm_adv`), as CleanRL's ppo.py.
+        // Advantage normalisation per minibatch, as CleanRL's ppo.py, where the policy follows
+        // one signal (`PpoConfig::normalises_advantages`).
         let mut adv: Vec<f32> = rows.iter().map(|&k| advantages[k]).collect();
-        if self.cfg.norm_adv {
+        if self.cfg.normalises_advantages(self.agent.heads(), self.st.mode) {
             normalize_advantages(&mut adv);
         }
         let micro = match self.cfg.micro_batch_size {
