@@ -14,7 +14,7 @@
 # continued from a fresh clone. Networks: the library's small `espeholt` encoder (latent 128) for
 # the policy and every module, ~5x cheaper than the MiniGrid encoder; rollouts 32 envs x 32 steps.
 # The committed runs of hire's current defaults are under docs/study-minigrid/v2/runs; the older
-# docs/study-minigrid/runs hold the study of the earlier two-head defaults (the page's §4).
+# docs/study-minigrid/runs hold the study of the earlier two-head defaults (the page's §5).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

@@ -67,9 +67,9 @@ fn cycle_n_r_i_with_defaults_reaches_0_8_on_doorkey_5x5_within_500k_steps() {
 }
 
 /// A single novelty reward with hire's defaults solves the sparse DoorKey-8x8 in 1M steps, in the
-/// shape of the MiniGrid study (32 envs x 32 steps; docs/study-minigrid.md, §2: NGU 1.00 success
+/// shape of the MiniGrid study (32 envs x 32 steps; docs/study-minigrid.md, §3: NGU 1.00 success
 /// on seeds 0-2, extrinsic-only PPO 0.00 on seed 0). With the earlier two-head defaults
-/// (`norm_adv_bonus = true`, `int_norm = "none"`) the same run ends near 0.01: the normalised
+/// (`norm_adv_bonus = true`, `int_norm = "none"`, §5) the same run ends near 0.01: the normalised
 /// advantage makes the policy chase the bonus's noise and its entropy collapses.
 #[test]
 fn ngu_with_defaults_solves_doorkey_8x8_within_1m_steps() {
