@@ -13,8 +13,10 @@
 # (each step committed: summary.json and metrics.jsonl of every run, never checkpoints) and
 # continued from a fresh clone. Networks: the library's small `espeholt` encoder (latent 128) for
 # the policy and every module, ~5x cheaper than the MiniGrid encoder; rollouts 32 envs x 32 steps.
-# The committed runs of hire's current defaults are under docs/study-minigrid/v2/runs; the older
-# docs/study-minigrid/runs hold the study of the earlier two-head defaults (the page's §5).
+# The committed runs of hire's current defaults are under docs/study-minigrid/v3/runs (rollouts
+# smaller than the preset's keep its 8 minibatches: 128 samples here); v2/runs hold the same
+# defaults with one minibatch of 1024 per epoch, and docs/study-minigrid/runs the earlier two-head
+# defaults (the page's sections say which is which).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,7 +25,7 @@ SEEDS="${SEEDS:-0..5}"
 STEPS="${STEPS:-1000000}"
 JOBS="${JOBS:-2}"
 NUM_ENVS="${NUM_ENVS:-32}"
-OUT="${OUT:-docs/study-minigrid/v2/runs}"
+OUT="${OUT:-docs/study-minigrid/v3/runs}"
 EVERY="${EVERY:-8}"
 SPECS="${SPECS:-extrinsic;C(N,R,I);N;R;I;E;S(N,R,I);M(N,R,I);P(N,R,I)}"
 # Extra `hire run` arguments, e.g. EXTRA="--set mixing=paper" for the paper's literal formula.

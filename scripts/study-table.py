@@ -2,12 +2,18 @@
 """The result tables of docs/study-minigrid.md, from a study's runs directory.
 
     HIRE=target/release/hire python3 scripts/study-table.py docs/study-minigrid/runs [ENV ...]
+    python3 scripts/study-table.py --reach 0.9 docs/study-minigrid/v3/runs [ENV ...]
 
 One markdown row per (env, candidate): seeds, final success per seed (summary.json), IQM success
 and IQM return with the 95% bootstrap CI of the success over seeds, and the exploration
 diagnostic of the last update (metrics.jsonl: distinct cells / states per episode), averaged
 over seeds. The statistics are hire's own rliable implementation (`hire report --scores`, one
 case per env, one task, 2,000 resamples, seed 0); this script only gathers and prints.
+
+`--reach X` prints instead, per (env, candidate), the env steps at which each seed's success rate
+over its last 100 episodes first reaches X (from metrics.jsonl, so to within the study's
+thinning: every 8th update), or "—" where it never does: a measure of speed where the final
+success of several candidates is at its ceiling.
 """
 
 import json
@@ -42,9 +48,40 @@ def aggregate(cases):
             for c, algos in result.items()}
 
 
+def first_reach(path, level):
+    """Env steps of the first record with >= 100 episodes and success_rate >= level, or None."""
+    with open(path) as f:
+        for line in f:
+            r = json.loads(line) if line.strip() else {}
+            if (r.get("episodes") or 0) >= 100 and (r.get("success_rate") or 0.0) >= level:
+                return r["global_step"]
+    return None
+
+
+def reach_table(runs, envs, level):
+    print(f"| env | candidate | env steps to {level:g} success, per seed |")
+    print("|---|---|---|")
+    for env in envs:
+        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
+            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
+            if not seeds:
+                continue
+            spec = json.load(open(seeds[0]))["spec"]
+            steps = [first_reach(s.parent / "metrics.jsonl", level) for s in seeds]
+            cells = " / ".join("—" if x is None else f"{x / 1000:.0f}k" for x in steps)
+            print(f"| {env} | `{spec}` | {cells} |")
+
+
 def main():
-    runs = Path(sys.argv[1])
-    envs = sys.argv[2:] or sorted(p.name for p in runs.iterdir() if p.is_dir() and p.name != "logs")
+    args = sys.argv[1:]
+    level = None
+    if args[:1] == ["--reach"]:
+        level, args = float(args[1]), args[2:]
+    runs = Path(args[0])
+    envs = args[1:] or sorted(p.name for p in runs.iterdir() if p.is_dir() and p.name != "logs")
+    if level is not None:
+        reach_table(runs, envs, level)
+        return
     rows, success, returns = [], {}, {}
     for env in envs:
         for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):

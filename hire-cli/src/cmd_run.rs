@@ -34,6 +34,8 @@ pub struct RunArgs {
     pub steps: Option<u64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Envs per rollout (default: the preset's); unless `minibatch_size` is set, the rollout
+    /// keeps the preset's number of minibatches.
     #[arg(long)]
     pub num_envs: Option<usize>,
     /// PPO preset (`minigrid`, `procgen`, `ale5`); default: the env family's.
@@ -181,8 +183,11 @@ pub fn resolve_request(a: &RunRequest) -> Result<RunConfig, Failure> {
         apply_set(item, &mut ppo, &mut over)?;
     }
     let (steps, pretrain) = apply_flags(a, &spec, &mut ppo)?;
-    // Fewer envs than the preset: keep its number of minibatches unless a size was given.
-    if !over.explicit_minibatch && ppo.minibatch_size > ppo.batch_size() {
+    // Another rollout shape than the preset's (`--num-envs`, `num_steps`): keep its number of
+    // minibatches, as CleanRL's `num_minibatches` does, unless a size was given. Keeping the
+    // size instead would leave a 32 x 32 rollout one minibatch per epoch, 4 Adam steps per
+    // update where the preset takes 32 (docs/study-minigrid.md, §3).
+    if !over.explicit_minibatch {
         ppo.minibatch_size = (ppo.batch_size() / preset_minibatches).max(1);
     }
     ppo.validate()?;
@@ -203,7 +208,7 @@ pub fn resolve_request(a: &RunRequest) -> Result<RunConfig, Failure> {
 struct Overrides {
     /// Reward fields by the reward's registry name (merged over its defaults later).
     rewards: BTreeMap<String, serde_json::Value>,
-    /// Whether `minibatch_size` was given (else it follows a smaller rollout).
+    /// Whether `minibatch_size` was given (else it follows the rollout: the preset's number of minibatches).
     explicit_minibatch: bool,
 }
 
@@ -223,12 +228,23 @@ fn apply_config_file(path: &Path, ppo: &mut PpoConfig, over: &mut Overrides) -> 
         }
     }
     over.explicit_minibatch |= table.contains_key("minibatch_size");
+    if table.contains_key("num_envs") || table.contains_key("num_steps") {
+        follow_rollout(ppo, over);
+    }
     let n = table.get("num_envs").and_then(toml_count).unwrap_or(ppo.num_envs as u64);
     let t = table.get("num_steps").and_then(toml_count).unwrap_or(ppo.num_steps as u64);
     check_rollout_size(&path.display().to_string(), n, t)?;
     let rest = toml::to_string(&table).map_err(usage)?;
     *ppo = PpoConfig::from_toml_over(ppo, &rest).map_err(|e| usage(format!("{}: {e}", path.display())))?;
     Ok(())
+}
+
+/// Before the rollout's shape changes: a minibatch size nobody gave is worked out again from the
+/// final shape (`resolve_request`), so the preset's must not refuse a smaller rollout meanwhile.
+fn follow_rollout(ppo: &mut PpoConfig, over: &Overrides) {
+    if !over.explicit_minibatch {
+        ppo.minibatch_size = 1;
+    }
 }
 
 /// One `--set KEY=VALUE`: `reward.field` into `over`, anything else a PPO field of `ppo`.
@@ -262,6 +278,7 @@ fn apply_set(item: &str, ppo: &mut PpoConfig, over: &mut Overrides) -> Result<()
                     let (n, t) = if key == "num_envs" { (c, ppo.num_steps as u64) } else { (ppo.num_envs as u64, c) };
                     check_rollout_size(&format!("--set `{item}`"), n, t)?;
                 }
+                follow_rollout(ppo, over);
             }
             ppo.set(key, value.trim())?;
         }
@@ -640,5 +657,32 @@ fn finish(
     match error {
         Some(e) => Err(Failure { code: 1, message: e }),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (rollout, minibatch size) that `hire run N --env DoorKey-8x8` resolves to.
+    fn shape(num_envs: Option<usize>, set: &[&str]) -> (usize, usize) {
+        let mut r = RunRequest::new("N", "DoorKey-8x8", 0);
+        r.num_envs = num_envs;
+        r.set = set.iter().map(|s| s.to_string()).collect();
+        let rc = resolve_request(&r).unwrap();
+        (rc.ppo.batch_size(), rc.ppo.minibatch_size)
+    }
+
+    #[test]
+    fn another_rollout_shape_keeps_the_presets_eight_minibatches() {
+        // The MiniGrid preset: 256 x 32 in minibatches of 1024.
+        assert_eq!(shape(None, &[]), (8192, 1024));
+        assert_eq!(shape(Some(32), &[]), (1024, 128));
+        assert_eq!(shape(Some(16), &["num_steps=128"]), (2048, 256));
+        assert_eq!(shape(Some(512), &[]), (16384, 2048));
+        assert_eq!(shape(Some(2), &["num_steps=2"]), (4, 1));
+        // A size given is kept, wherever it is given.
+        assert_eq!(shape(Some(32), &["minibatch_size=1024"]), (1024, 1024));
+        assert_eq!(shape(Some(32), &["minibatch_size=64"]), (1024, 64));
     }
 }

@@ -16,7 +16,7 @@ fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-/// A short run's arguments: 8 envs x 32 steps per update, minibatch 64.
+/// A short run's arguments: 8 envs x 32 steps per update, the preset's 8 minibatches (of 32).
 fn short(spec: &str, env: &str, steps: u64) -> Vec<String> {
     ["run", spec, "--env", env, "--steps", &steps.to_string(), "--num-envs", "8", "--quiet", "--threads", "1"]
         .iter()

@@ -67,14 +67,27 @@ fn cycle_n_r_i_with_defaults_reaches_0_8_on_doorkey_5x5_within_500k_steps() {
 }
 
 /// A single novelty reward with hire's defaults solves the sparse DoorKey-8x8 in 1M steps, in the
-/// shape of the MiniGrid study (32 envs x 32 steps; docs/study-minigrid.md, §3: NGU 1.00 success
-/// on seeds 0-2, extrinsic-only PPO 0.00 on seed 0). With the earlier two-head defaults
-/// (`norm_adv_bonus = true`, `int_norm = "none"`, §5) the same run ends near 0.01: the normalised
-/// advantage makes the policy chase the bonus's noise and its entropy collapses.
+/// shape of the MiniGrid study (32 envs x 32 steps, so 8 minibatches of 128; docs/study-minigrid.md,
+/// §4: NGU 1.00 success on every seed, extrinsic-only PPO 0.00-0.01). With the earlier two-head
+/// defaults (`norm_adv_bonus = true`, `int_norm = "none"`, §6) the same run, then at one minibatch
+/// per epoch, ended near 0.01: the normalised advantage makes the policy chase the bonus's noise
+/// and its entropy collapses.
 #[test]
 fn ngu_with_defaults_solves_doorkey_8x8_within_1m_steps() {
     let tmp = tempfile::tempdir().unwrap();
     let s = run_shaped("N", "DoorKey-8x8", (32, 32), 1_000_000, 0, &[], tmp.path());
+    let success = s["success_rate"].as_f64().unwrap();
+    assert!(success >= 0.8, "last-100-episode success {success:.2}, return {}", s["return_mean"]);
+}
+
+/// The hybrid target of the study on a harder env: Product over NGU, RE3 and ICM with hire's
+/// defaults solves KeyCorridorS3R3 (key, locked door, ball) in 1M steps, in the study's shape
+/// (docs/study-minigrid.md, §4: extrinsic-only PPO 0.00 on every seed). Before rollouts smaller
+/// than the preset's kept its 8 minibatches (§3), the same run ended at 0.10.
+#[test]
+fn product_of_n_r_i_with_defaults_solves_keycorridor_s3r3_within_1m_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run_shaped("P(N,R,I)", "KeyCorridorS3R3", (32, 32), 1_000_000, 0, &[], tmp.path());
     let success = s["success_rate"].as_f64().unwrap();
     assert!(success >= 0.8, "last-100-episode success {success:.2}, return {}", s["return_mean"]);
 }
