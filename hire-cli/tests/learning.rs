@@ -74,10 +74,7 @@ fn cycle_n_r_i_with_defaults_reaches_0_8_on_doorkey_5x5_within_500k_steps() {
 /// and its entropy collapses.
 #[test]
 fn ngu_with_defaults_solves_doorkey_8x8_within_1m_steps() {
-    let tmp = tempfile::tempdir().unwrap();
-    let s = run_shaped("N", "DoorKey-8x8", (32, 32), 1_000_000, 0, &[], tmp.path());
-    let success = s["success_rate"].as_f64().unwrap();
-    assert!(success >= 0.8, "last-100-episode success {success:.2}, return {}", s["return_mean"]);
+    assert_solves_in_study_shape("N", "DoorKey-8x8");
 }
 
 /// The hybrid target of the study on a harder env: Product over NGU, RE3 and ICM with hire's
@@ -86,10 +83,16 @@ fn ngu_with_defaults_solves_doorkey_8x8_within_1m_steps() {
 /// than the preset's kept its 8 minibatches (§3), the same run ended at 0.10.
 #[test]
 fn product_of_n_r_i_with_defaults_solves_keycorridor_s3r3_within_1m_steps() {
+    assert_solves_in_study_shape("P(N,R,I)", "KeyCorridorS3R3");
+}
+
+/// `spec` on `env` with hire's defaults in the study's shape (32 envs x 32 steps, 1M steps, seed
+/// 0) ends with a last-100-episode success of at least 0.8.
+fn assert_solves_in_study_shape(spec: &str, env: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    let s = run_shaped("P(N,R,I)", "KeyCorridorS3R3", (32, 32), 1_000_000, 0, &[], tmp.path());
+    let s = run_shaped(spec, env, (32, 32), 1_000_000, 0, &[], tmp.path());
     let success = s["success_rate"].as_f64().unwrap();
-    assert!(success >= 0.8, "last-100-episode success {success:.2}, return {}", s["return_mean"]);
+    assert!(success >= 0.8, "{spec} on {env}: last-100-episode success {success:.2}, return {}", s["return_mean"]);
 }
 
 fn metrics_last(out: &Path) -> serde_json::Value {
