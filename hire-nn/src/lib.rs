@@ -11,7 +11,8 @@
 //!   as im2col + matmul (candle's conv2d backward is the CPU bottleneck),
 //! - [`tape`]: the encoders' forward and backward written out on CPU (candle's graph costs as
 //!   much as the arithmetic for these small networks), with candle's graph as the oracle,
-//! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping.
+//! - [`optim::Adam`] (torch semantics, serialisable moments) and global gradient-norm clipping,
+//! - [`par`]: the worker pool a trainer runs on, and the fork-join the tape's GEMMs use.
 //!
 //! # Threads
 //! `RAYON_NUM_THREADS` is read in two places: candle's matmul and the [`tape`]'s GEMM read it on
@@ -20,6 +21,10 @@
 //! variable once, when it is first used. So set it before any tensor work and leave it. On the
 //! 2-core CI machines run with `RAYON_NUM_THREADS=1` (more threads make candle slower when the
 //! other core is busy).
+//!
+//! Parallelism comes instead from [`par`]: a trainer runs on a pool of its own workers, and the
+//! tape cuts each large GEMM into two halves that an idle worker may take (by shape only, so the
+//! bits do not depend on the number of workers).
 
 mod alloc;
 mod backend;
@@ -29,6 +34,7 @@ pub mod init;
 pub mod layers;
 pub mod obs;
 pub mod optim;
+pub mod par;
 pub mod tape;
 
 pub use alloc::keep_freed_memory;

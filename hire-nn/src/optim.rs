@@ -47,12 +47,45 @@ pub fn grad_norm(grads: &GradStore, vars: &[Var]) -> Result<f32> {
 fn cpu_f32_sum_sq(g: &Tensor) -> Option<f64> {
     let (s, l) = g.storage_and_layout();
     match (&*s, l.contiguous_offsets()) {
-        (candle_core::Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) => {
-            // f32 partial sums per chunk, f64 across chunks: fast and accurate enough for a norm.
-            Some(v[a..b].chunks(1024).map(|c| c.iter().map(|x| x * x).sum::<f32>() as f64).sum())
-        }
+        (candle_core::Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) => Some(sum_sq(&v[a..b])),
         _ => None,
     }
+}
+
+/// Values per partial sum of [`sum_sq`].
+const SUM_CHUNK: usize = 1024;
+
+/// `sum x^2`: an f32 sum per chunk of [`SUM_CHUNK`] values, in order, and the chunks' sums added
+/// in f64, in order (fast and accurate enough for a norm). Eight chunks are summed at a time, each
+/// by its own accumulator, so the additions overlap instead of waiting on one another; every
+/// chunk's sum is still the same sequence of additions ([`sum_sq_plain`], the oracle).
+fn sum_sq(v: &[f32]) -> f64 {
+    const LANES: usize = 8;
+    let mut total = -0.0f64;
+    let mut groups = v.chunks_exact(SUM_CHUNK * LANES);
+    for group in groups.by_ref() {
+        let mut acc = [-0.0f32; LANES];
+        let chunks: [&[f32]; LANES] = std::array::from_fn(|c| &group[c * SUM_CHUNK..(c + 1) * SUM_CHUNK]);
+        for i in 0..SUM_CHUNK {
+            for c in 0..LANES {
+                let x = chunks[c][i];
+                acc[c] += x * x;
+            }
+        }
+        for a in acc {
+            total += a as f64;
+        }
+    }
+    for c in groups.remainder().chunks(SUM_CHUNK) {
+        total += c.iter().map(|x| x * x).sum::<f32>() as f64;
+    }
+    total
+}
+
+/// [`sum_sq`] one chunk after the other.
+#[cfg(test)]
+fn sum_sq_plain(v: &[f32]) -> f64 {
+    v.chunks(SUM_CHUNK).map(|c| c.iter().map(|x| x * x).sum::<f32>() as f64).sum()
 }
 
 /// `g <- g * coef` in place (candle's scalar multiply, without a new tensor).
@@ -109,7 +142,6 @@ pub fn accumulate_grads(into: &mut GradStore, from: &GradStore, vars: &[Var]) ->
     Ok(())
 }
 
-/// Adam hyper-parameters.
 fn f32_mut<'a>(s: &'a mut CpuStorage, l: &Layout) -> candle_core::Result<&'a mut [f32]> {
     match (s, l.contiguous_offsets()) {
         (CpuStorage::F32(v), Some((a, b))) => Ok(&mut v[a..b]),
@@ -124,12 +156,15 @@ fn f32_ref<'a>(s: &'a CpuStorage, l: &Layout, n: usize) -> candle_core::Result<&
     }
 }
 
-/// `m <- m * beta + g * (1 - beta)` (or with `g^2`), in place.
+/// `m <- m * beta + g * (1 - beta)` (or with `g^2`), in place, where `g` is the gradient times
+/// `clip` (global-norm clipping folded into the pass: the same f32 product a separate scaling
+/// pass would store).
 struct Ema {
     beta: f32,
     /// `1 - beta`, rounded from f64 as candle's scalar ops do.
     rest: f32,
     square: bool,
+    clip: Option<f32>,
 }
 
 impl InplaceOp2 for Ema {
@@ -140,14 +175,39 @@ impl InplaceOp2 for Ema {
     fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
         let m = f32_mut(s1, l1)?;
         let g = f32_ref(s2, l2, m.len())?;
-        let (b, c) = (self.beta, self.rest);
-        if self.square {
-            m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + (g * g) * c);
-        } else {
-            m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + g * c);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            #[allow(unsafe_code)]
+            unsafe {
+                ema_avx2(self, m, g)
+            };
+            return Ok(());
         }
+        ema(self, m, g);
         Ok(())
     }
+}
+
+fn ema(e: &Ema, m: &mut [f32], g: &[f32]) {
+    let (b, c) = (e.beta, e.rest);
+    match (e.square, e.clip) {
+        (false, None) => m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + g * c),
+        (true, None) => m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + (g * g) * c),
+        (false, Some(k)) => m.iter_mut().zip(g).for_each(|(m, g)| *m = *m * b + (g * k) * c),
+        (true, Some(k)) => m.iter_mut().zip(g).for_each(|(m, g)| {
+            let g = g * k;
+            *m = *m * b + (g * g) * c
+        }),
+    }
+}
+
+/// [`ema`] compiled 8 lanes wide (the build targets baseline x86-64, SSE2's 4). The same IEEE
+/// operations per element (no fused multiply-add), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn ema_avx2(e: &Ema, m: &mut [f32], g: &[f32]) {
+    ema(e, m, g)
 }
 
 /// `theta <- theta - lr * (m * scale_m) / (sqrt(v * scale_v) + eps)`, in place.
@@ -174,13 +234,34 @@ impl InplaceOp3 for AdamApply {
     ) -> candle_core::Result<()> {
         let th = f32_mut(s1, l1)?;
         let (m, v) = (f32_ref(s2, l2, th.len())?, f32_ref(s3, l3, th.len())?);
-        for ((t, m), v) in th.iter_mut().zip(m).zip(v) {
-            *t -= ((m * self.scale_m) / ((v * self.scale_v).sqrt() + self.eps)) * self.lr;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            #[allow(unsafe_code)]
+            unsafe {
+                adam_apply_avx2(self, th, m, v)
+            };
+            return Ok(());
         }
+        adam_apply(self, th, m, v);
         Ok(())
     }
 }
 
+fn adam_apply(a: &AdamApply, th: &mut [f32], m: &[f32], v: &[f32]) {
+    for ((t, m), v) in th.iter_mut().zip(m).zip(v) {
+        *t -= ((m * a.scale_m) / ((v * a.scale_v).sqrt() + a.eps)) * a.lr;
+    }
+}
+
+/// [`adam_apply`] 8 lanes wide; square root and division are exact IEEE operations at any width.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn adam_apply_avx2(a: &AdamApply, th: &mut [f32], m: &[f32], v: &[f32]) {
+    adam_apply(a, th, m, v)
+}
+
+/// Adam hyper-parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdamConfig {
     pub lr: f64,
@@ -264,18 +345,29 @@ impl Adam {
     }
 
     /// Clip the global norm of `grads` to `max_grad_norm` (if given) and step. Returns the norm
-    /// before clipping.
+    /// before clipping. On CPU the clipping factor is applied inside the step's passes (the same
+    /// arithmetic as [`clip_grad_norm`] then [`step`](Self::step), one pass fewer).
     pub fn clip_and_step(&mut self, grads: &mut GradStore, max_grad_norm: Option<f64>) -> Result<f32> {
-        let norm = match max_grad_norm {
-            Some(max) => clip_grad_norm(grads, &self.vars, max)?,
-            None => grad_norm(grads, &self.vars)?,
+        let norm = grad_norm(grads, &self.vars)?;
+        let Some(max) = max_grad_norm else {
+            self.step(grads)?;
+            return Ok(norm);
         };
-        self.step(grads)?;
+        if !norm.is_finite() {
+            return Err(Error::NonFinite("gradient norm".into()));
+        }
+        let coef = max / (norm as f64 + 1e-6);
+        self.step_clipped(grads, (coef < 1.0).then_some(coef as f32))?;
         Ok(norm)
     }
 
     /// One Adam step with the given gradients (variables without a gradient are left alone).
     pub fn step(&mut self, grads: &GradStore) -> Result<()> {
+        self.step_clipped(grads, None)
+    }
+
+    /// One Adam step with the gradients times `clip`, if given.
+    fn step_clipped(&mut self, grads: &GradStore, clip: Option<f32>) -> Result<()> {
         self.steps += 1;
         let AdamConfig { lr, beta1, beta2, eps } = self.cfg;
         let t = self.steps as i32;
@@ -287,12 +379,24 @@ impl Adam {
             if [theta.as_tensor(), m.as_tensor(), v.as_tensor(), g].into_iter().all(cpu_f32) {
                 // Same arithmetic in three in-place passes, without the ~12 temporaries.
                 let f = |x: f64| x as f32;
-                m.as_tensor().inplace_op2(g, &Ema { beta: f(beta1), rest: f(1.0 - beta1), square: false }).hire()?;
-                v.as_tensor().inplace_op2(g, &Ema { beta: f(beta2), rest: f(1.0 - beta2), square: true }).hire()?;
+                m.as_tensor()
+                    .inplace_op2(g, &Ema { beta: f(beta1), rest: f(1.0 - beta1), square: false, clip })
+                    .hire()?;
+                v.as_tensor()
+                    .inplace_op2(g, &Ema { beta: f(beta2), rest: f(1.0 - beta2), square: true, clip })
+                    .hire()?;
                 let apply = AdamApply { lr: f(lr), scale_m: f(scale_m), scale_v: f(scale_v), eps: f(eps) };
                 theta.as_tensor().inplace_op3(m.as_tensor(), v.as_tensor(), &apply).hire()?;
                 continue;
             }
+            let clipped;
+            let g = match clip {
+                Some(k) => {
+                    clipped = (g * k as f64).hire()?;
+                    &clipped
+                }
+                None => g,
+            };
             // The same expression order as candle-nn's AdamW, so results match it bit for bit.
             let next_m = ((m.as_tensor() * beta1).hire()? + (g * (1.0 - beta1)).hire()?).hire()?;
             let next_v = ((v.as_tensor() * beta2).hire()? + (g.sqr().hire()? * (1.0 - beta2)).hire()?).hire()?;
@@ -403,6 +507,47 @@ mod tests {
         // Below the threshold nothing changes.
         let again = clip_grad_norm(&mut grads, &vars, 10.0).unwrap();
         assert!((grad_norm(&grads, &vars).unwrap() - again).abs() < 1e-6);
+    }
+
+    /// The interleaved sum of squares gives the bits of the chunk-by-chunk one, for lengths below,
+    /// at and past whole groups of eight chunks.
+    #[test]
+    fn sum_of_squares_matches_the_chunk_by_chunk_sum_bit_for_bit() {
+        let mut rng = StdRng::seed_from_u64(7);
+        for len in [0, 1, 1023, 1024, 5000, 8 * 1024, 8 * 1024 * 3 + 517, 524_288 + 1_000] {
+            let v: Vec<f32> = (0..len).map(|_| rand::Rng::random_range(&mut rng, -3.0f32..3.0)).collect();
+            assert_eq!(sum_sq(&v).to_bits(), sum_sq_plain(&v).to_bits(), "length {len}");
+        }
+    }
+
+    /// `clip_and_step` folds the clipping factor into Adam's passes: the same parameters and
+    /// moments, bit for bit, as clipping the gradients first and then stepping, with the factor
+    /// below 1 (clipped) and without clipping.
+    #[test]
+    fn clip_and_step_equals_clipping_then_stepping() {
+        for max in [0.05, 100.0] {
+            let (vm1, l1) = model(4);
+            let (vm2, l2) = model(4);
+            let mut fused = Adam::new(&vm1, AdamConfig { lr: 0.01, ..Default::default() }).unwrap();
+            let mut apart = Adam::new(&vm2, AdamConfig { lr: 0.01, ..Default::default() }).unwrap();
+            for _ in 0..4 {
+                let mut g1 = loss(&l1).backward().unwrap();
+                let n1 = fused.clip_and_step(&mut g1, Some(max)).unwrap();
+                let mut g2 = loss(&l2).backward().unwrap();
+                let vars = apart.vars().to_vec();
+                let n2 = clip_grad_norm(&mut g2, &vars, max).unwrap();
+                apart.step(&g2).unwrap();
+                assert_eq!(n1, n2);
+            }
+            assert_eq!(flat(&vm1), flat(&vm2), "max norm {max}");
+            let moments = |a: &Adam| -> Vec<f32> {
+                a.m.iter()
+                    .chain(&a.v)
+                    .flat_map(|t| t.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+                    .collect()
+            };
+            assert_eq!(moments(&fused), moments(&apart), "max norm {max}");
+        }
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! `update`, checkpoints in `checkpoint`.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -12,6 +13,7 @@ use crate::filter::ReturnFilter;
 use crate::metrics::EpisodeWindow;
 use crate::rng::Pcg32;
 use hire_core::{Error, Result, RewardHook, Rollout, VecEnv};
+use hire_nn::par::Workers;
 use hire_nn::{Adam, AdamConfig};
 
 /// Counters and RNG streams: everything besides networks that a resumed run needs.
@@ -57,6 +59,9 @@ pub struct Trainer {
     /// (the `VecEnv` trait has no state save).
     pub(super) action_log: Vec<u32>,
     pub(super) checkpoint_dir: Option<PathBuf>,
+    /// `threads` workers: updates run on one of them, and the others take the reward modules'
+    /// jobs and halves of large GEMMs (`hire_nn::par`).
+    pub(super) workers: Arc<Workers>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -74,7 +79,8 @@ impl Trainer {
     /// until the first [`train_until`](Self::train_until).
     pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, mut hook: Box<dyn RewardHook>) -> Result<Self> {
         cfg.validate()?;
-        hook.set_threads(cfg.resolved_threads());
+        let threads = cfg.resolved_threads();
+        hook.set_threads(threads);
         if env.num_envs() != cfg.num_envs {
             return Err(Error::Config(format!(
                 "`num_envs` is {} but the env has {} envs",
@@ -125,6 +131,7 @@ impl Trainer {
             rollout,
             action_log: Vec::new(),
             checkpoint_dir: None,
+            workers: Arc::new(Workers::new(threads)?),
         })
     }
 

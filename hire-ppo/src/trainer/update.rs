@@ -112,8 +112,13 @@ impl Trainer {
         Ok(())
     }
 
-    /// One rollout and one PPO update.
+    /// One rollout and one PPO update, on the trainer's workers (`hire_nn::par`).
     pub fn update(&mut self) -> Result<MetricsRecord> {
+        let workers = self.workers.clone();
+        workers.run(|| self.update_here())
+    }
+
+    fn update_here(&mut self) -> Result<MetricsRecord> {
         if !self.st.started {
             self.start()?;
         }
@@ -371,20 +376,29 @@ impl Trainer {
         };
         // One queue of the hook's jobs either way: with more threads the other workers take them
         // while PPO runs, and this thread joins in after; with one, this thread runs them first.
+        // This runs on a worker of the trainer's pool (`update`), so the helpers are pool tasks
+        // too: a worker whose queue ran dry takes halves of PPO's GEMMs (`hire_nn::par`) instead
+        // of a third thread competing for two cores.
         let (ppo, hook_s) = {
             let jobs = if use_hook { hook.update_jobs(&rollout) } else { Vec::new() };
             let queue = Mutex::new(VecDeque::from(jobs));
             if threads > 1 && use_hook {
-                std::thread::scope(|s| {
-                    let helpers: Vec<_> = (1..threads).map(|_| s.spawn(|| run_jobs(&queue))).collect();
-                    let p = run_ppo();
-                    let mut busy = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
-                    for h in helpers {
-                        let theirs = h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-                        busy = busy.and_then(|a| Ok(a + theirs?));
+                let helpers: Vec<Mutex<Result<f64>>> = (1..threads).map(|_| Mutex::new(Ok(0.0))).collect();
+                let p = rayon::scope(|s| {
+                    for h in &helpers {
+                        let queue = &queue;
+                        s.spawn(move |_| *lock(h) = run_jobs(queue));
                     }
-                    (p, busy)
-                })
+                    let p = run_ppo();
+                    let mine = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
+                    (p, mine)
+                });
+                let (p, mine) = p;
+                let busy = helpers.into_iter().try_fold(mine?, |a, h| {
+                    let theirs = h.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    Ok::<f64, Error>(a + theirs?)
+                });
+                (p, busy)
             } else {
                 let u = run_jobs(&queue);
                 (run_ppo(), u)
@@ -528,11 +542,15 @@ impl Trainer {
     }
 }
 
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Take jobs from `queue` until it is empty (stopping at the first error); the seconds spent.
 fn run_jobs(queue: &Mutex<VecDeque<UpdateJob<'_>>>) -> Result<f64> {
     let t = Instant::now();
     loop {
-        let job = queue.lock().unwrap_or_else(std::sync::PoisonError::into_inner).pop_front();
+        let job = lock(queue).pop_front();
         match job {
             Some(job) => job()?,
             None => return Ok(t.elapsed().as_secs_f64()),
