@@ -55,15 +55,37 @@ fn cpu_f32_sum_sq(g: &Tensor) -> Option<f64> {
 /// Values per partial sum of [`sum_sq`].
 const SUM_CHUNK: usize = 1024;
 
+/// Chunks summed at a time by [`chunk_sums`], each by its own accumulator.
+const LANES: usize = 8;
+
+/// Slices at least this long are split in halves for [`crate::par::join`] by the passes here
+/// (elementwise, or at chunk boundaries, so the halves give the same bits as one pass).
+const PAR_MIN: usize = 1 << 16;
+
 /// `sum x^2`: an f32 sum per chunk of [`SUM_CHUNK`] values, in order, and the chunks' sums added
-/// in f64, in order (fast and accurate enough for a norm). Eight chunks are summed at a time, each
-/// by its own accumulator, so the additions overlap instead of waiting on one another; every
-/// chunk's sum is still the same sequence of additions ([`sum_sq_plain`], the oracle).
+/// in f64, in order (fast and accurate enough for a norm).
 fn sum_sq(v: &[f32]) -> f64 {
-    const LANES: usize = 8;
-    let mut total = -0.0f64;
-    let mut groups = v.chunks_exact(SUM_CHUNK * LANES);
-    for group in groups.by_ref() {
+    let mut sums = vec![0f32; v.len().div_ceil(SUM_CHUNK)];
+    chunk_sums(v, &mut sums);
+    sums.iter().fold(-0.0f64, |t, &s| t + s as f64)
+}
+
+/// `out[c]` = the sum of squares of chunk `c` of `v`, each the same sequence of additions as
+/// [`sum_sq_plain`]'s (the oracle). [`LANES`] chunks are summed at a time, so the additions
+/// overlap instead of waiting on one another, and a long slice is split in two at a group
+/// boundary for another worker.
+fn chunk_sums(v: &[f32], out: &mut [f32]) {
+    let groups = out.len() / LANES;
+    if groups >= 2 && v.len() >= PAR_MIN {
+        let h = groups / 2 * LANES;
+        let (o1, o2) = out.split_at_mut(h);
+        let (v1, v2) = v.split_at(h * SUM_CHUNK);
+        crate::par::join(|| chunk_sums(v1, o1), || chunk_sums(v2, o2));
+        return;
+    }
+    let mut groups_v = v.chunks_exact(SUM_CHUNK * LANES);
+    let mut o = 0;
+    for group in groups_v.by_ref() {
         let mut acc = [-0.0f32; LANES];
         let chunks: [&[f32]; LANES] = std::array::from_fn(|c| &group[c * SUM_CHUNK..(c + 1) * SUM_CHUNK]);
         for i in 0..SUM_CHUNK {
@@ -72,14 +94,13 @@ fn sum_sq(v: &[f32]) -> f64 {
                 acc[c] += x * x;
             }
         }
-        for a in acc {
-            total += a as f64;
-        }
+        out[o..o + LANES].copy_from_slice(&acc);
+        o += LANES;
     }
-    for c in groups.remainder().chunks(SUM_CHUNK) {
-        total += c.iter().map(|x| x * x).sum::<f32>() as f64;
+    for c in groups_v.remainder().chunks(SUM_CHUNK) {
+        out[o] = c.iter().map(|x| x * x).sum::<f32>();
+        o += 1;
     }
-    total
 }
 
 /// [`sum_sq`] one chunk after the other.
@@ -175,18 +196,29 @@ impl InplaceOp2 for Ema {
     fn cpu_fwd(&self, s1: &mut CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<()> {
         let m = f32_mut(s1, l1)?;
         let g = f32_ref(s2, l2, m.len())?;
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            #[allow(unsafe_code)]
-            unsafe {
-                ema_avx2(self, m, g)
-            };
-            return Ok(());
-        }
-        ema(self, m, g);
+        ema_halves(self, m, g);
         Ok(())
     }
+}
+
+/// [`ema`], in two halves for [`crate::par::join`] when long (elementwise: the same bits).
+fn ema_halves(e: &Ema, m: &mut [f32], g: &[f32]) {
+    if m.len() >= PAR_MIN {
+        let h = m.len() / 2;
+        let ((m1, m2), (g1, g2)) = (m.split_at_mut(h), g.split_at(h));
+        crate::par::join(|| ema_halves(e, m1, g1), || ema_halves(e, m2, g2));
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            ema_avx2(e, m, g)
+        };
+        return;
+    }
+    ema(e, m, g)
 }
 
 fn ema(e: &Ema, m: &mut [f32], g: &[f32]) {
@@ -234,18 +266,30 @@ impl InplaceOp3 for AdamApply {
     ) -> candle_core::Result<()> {
         let th = f32_mut(s1, l1)?;
         let (m, v) = (f32_ref(s2, l2, th.len())?, f32_ref(s3, l3, th.len())?);
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            #[allow(unsafe_code)]
-            unsafe {
-                adam_apply_avx2(self, th, m, v)
-            };
-            return Ok(());
-        }
-        adam_apply(self, th, m, v);
+        adam_apply_halves(self, th, m, v);
         Ok(())
     }
+}
+
+/// [`adam_apply`], in two halves for [`crate::par::join`] when long (elementwise: the same bits).
+fn adam_apply_halves(a: &AdamApply, th: &mut [f32], m: &[f32], v: &[f32]) {
+    if th.len() >= PAR_MIN {
+        let h = th.len() / 2;
+        let (t1, t2) = th.split_at_mut(h);
+        let ((m1, m2), (v1, v2)) = (m.split_at(h), v.split_at(h));
+        crate::par::join(|| adam_apply_halves(a, t1, m1, v1), || adam_apply_halves(a, t2, m2, v2));
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        #[allow(unsafe_code)]
+        unsafe {
+            adam_apply_avx2(a, th, m, v)
+        };
+        return;
+    }
+    adam_apply(a, th, m, v)
 }
 
 fn adam_apply(a: &AdamApply, th: &mut [f32], m: &[f32], v: &[f32]) {
@@ -514,9 +558,11 @@ mod tests {
     #[test]
     fn sum_of_squares_matches_the_chunk_by_chunk_sum_bit_for_bit() {
         let mut rng = StdRng::seed_from_u64(7);
-        for len in [0, 1, 1023, 1024, 5000, 8 * 1024, 8 * 1024 * 3 + 517, 524_288 + 1_000] {
+        let pool = crate::par::Workers::new(2).unwrap();
+        for len in [0, 1, 1023, 1024, 5000, 8 * 1024, 8 * 1024 * 3 + 517, 524_288 + 1_000, 1 << 20] {
             let v: Vec<f32> = (0..len).map(|_| rand::Rng::random_range(&mut rng, -3.0f32..3.0)).collect();
             assert_eq!(sum_sq(&v).to_bits(), sum_sq_plain(&v).to_bits(), "length {len}");
+            assert_eq!(pool.run(|| sum_sq(&v)).to_bits(), sum_sq_plain(&v).to_bits(), "length {len}, two workers");
         }
     }
 
@@ -548,6 +594,35 @@ mod tests {
             };
             assert_eq!(moments(&fused), moments(&apart), "max norm {max}");
         }
+    }
+
+    /// On two workers the passes over a long parameter (over [`PAR_MIN`] values) run in halves:
+    /// the same parameters, bit for bit, as on one thread.
+    #[test]
+    fn adam_on_two_workers_gives_the_same_bits() {
+        let pool = crate::par::Workers::new(2).unwrap();
+        let train = |on_pool: bool| {
+            let vm = VarMap::new();
+            let mut rng = StdRng::seed_from_u64(9);
+            let l = Builder::new(&vm, &Device::Cpu, &mut rng).linear("l", 320, 300, Init::relu()).unwrap();
+            let x =
+                Tensor::from_vec((0..2 * 320).map(|i| (i % 13) as f32 / 13.0 - 0.4).collect(), (2, 320), &Device::Cpu)
+                    .unwrap();
+            let mut opt = Adam::new(&vm, AdamConfig { lr: 0.01, ..Default::default() }).unwrap();
+            let mut step = || {
+                for _ in 0..3 {
+                    let mut g = l.forward(&x).unwrap().sqr().unwrap().sum_all().unwrap().backward().unwrap();
+                    opt.clip_and_step(&mut g, Some(0.5)).unwrap();
+                }
+            };
+            if on_pool {
+                pool.run(step)
+            } else {
+                step()
+            }
+            flat(&vm)
+        };
+        assert_eq!(train(false), train(true));
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Times the pieces of one PPO minibatch step on the MiniGrid agent (optimisation work).
 //! `RAYON_NUM_THREADS=1 cargo run --release -p hire-ppo --example profile_update [minibatch] [network]`
 //! (network `minigrid` or `espeholt`); the last line is JSON for `scripts/bench-vs-torch.sh`.
+//! `HIRE_THREADS=2` runs it on two workers, as a trainer with `--threads 2` does (large GEMMs
+//! cut in halves that the other worker takes, `hire_nn::par`); `REPS` sets the repetitions.
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
@@ -31,47 +33,50 @@ fn main() {
     let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
     let c =
         LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, clipped_heads: 1, ent_coef: 0.01, vf_coef: 0.5 };
-    let reps = if kind == EncoderKind::Impala { 2 } else { 20 };
+    let env_num = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<usize>().ok());
+    let reps = if kind == EncoderKind::Impala { 2 } else { env_num("REPS").unwrap_or(20) };
+    let workers = hire_nn::par::Workers::new(env_num("HIRE_THREADS").unwrap_or(1)).unwrap();
     let mut best = f64::MAX;
     let (mut tf, mut tl, mut tb, mut ts, mut tcb) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 0..reps + 1 {
-        let t0 = Instant::now();
-        let (logits, values, tape) = if graph {
-            let (l, v) = agent.forward_graph(&x).unwrap();
-            (l, v, None)
-        } else {
-            agent.forward_train(&x).unwrap()
-        };
-        let t1 = Instant::now();
-        let input = LossInput {
-            logits: &logits,
-            values: &values,
-            actions: &actions,
-            old_logp: &old_logp,
-            advantages: &adv,
-            returns: &ret,
-            old_values: &oldv,
-        };
-        let (loss, _) = ppo_loss(&input, &c).unwrap();
-        let t2 = Instant::now();
-        let mut grads = loss.backward().unwrap();
-        let tc = Instant::now();
-        if let Some(t) = tape {
-            t.backward(&mut grads).unwrap();
+    workers.run(|| {
+        for i in 0..reps + 1 {
+            let t0 = Instant::now();
+            let (logits, values, tape) = if graph {
+                let (l, v) = agent.forward_graph(&x).unwrap();
+                (l, v, None)
+            } else {
+                agent.forward_train(&x).unwrap()
+            };
+            let t1 = Instant::now();
+            let input = LossInput {
+                logits: &logits,
+                values: &values,
+                actions: &actions,
+                old_logp: &old_logp,
+                advantages: &adv,
+                returns: &ret,
+                old_values: &oldv,
+            };
+            let (loss, _) = ppo_loss(&input, &c).unwrap();
+            let t2 = Instant::now();
+            let mut grads = loss.backward().unwrap();
+            let tc = Instant::now();
+            if let Some(t) = tape {
+                t.backward(&mut grads).unwrap();
+            }
+            let t3 = Instant::now();
+            opt.clip_and_step(&mut grads, Some(0.5)).unwrap();
+            let t4 = Instant::now();
+            if i > 0 {
+                best = best.min((t4 - t0).as_secs_f64());
+                tf += (t1 - t0).as_secs_f64();
+                tl += (t2 - t1).as_secs_f64();
+                tb += (t3 - t2).as_secs_f64();
+                tcb += (tc - t2).as_secs_f64();
+                ts += (t4 - t3).as_secs_f64();
+            }
         }
-        let t3 = Instant::now();
-        hire_nn::clip_grad_norm(&mut grads, opt.vars(), 0.5).unwrap();
-        opt.step(&grads).unwrap();
-        let t4 = Instant::now();
-        if i > 0 {
-            best = best.min((t4 - t0).as_secs_f64());
-            tf += (t1 - t0).as_secs_f64();
-            tl += (t2 - t1).as_secs_f64();
-            tb += (t3 - t2).as_secs_f64();
-            tcb += (tc - t2).as_secs_f64();
-            ts += (t4 - t3).as_secs_f64();
-        }
-    }
+    });
     let ms = |x: f64| x * 1e3 / reps as f64;
     println!(
         "minibatch {m}: forward {:.1} ms, loss {:.1} ms, backward {:.1} ms (candle {:.1}), clip+adam {:.1} ms, total {:.1} ms (best {:.1} ms)",
