@@ -2,7 +2,9 @@
 //! Adam) of the preset agents, and one batched rollout inference.
 //!
 //! `RAYON_NUM_THREADS=1 cargo bench -p hire-ppo --bench ppo_update`
-//! (`HIRE_BENCH_NETS=minigrid,espeholt` selects networks.)
+//! (`HIRE_BENCH_NETS=minigrid,espeholt` selects networks.) The `_2_workers` rows run the same
+//! work on a pool of two workers, as a trainer with `--threads 2` does (`hire_nn::par`: large
+//! GEMMs and Adam's passes in halves, the other worker taking one).
 
 use candle_core::{Device, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -50,32 +52,44 @@ fn bench(c: &mut Criterion) {
         // The fast path (written-out encoder backward where there is one) and, beside it, the
         // whole update through candle's graph: their ratio is the fast path's gain.
         // (Not for IMPALA: through candle's graph one update of 2048 frames takes minutes.)
-        let variants: &[bool] = if kind == EncoderKind::Impala { &[false] } else { &[false, true] };
-        for &graph in variants {
-            let id = if graph { format!("update_{m}_candle_graph") } else { format!("update_{m}") };
+        let variants: &[(bool, usize)] =
+            if kind == EncoderKind::Impala { &[(false, 1), (false, 2)] } else { &[(false, 1), (false, 2), (true, 1)] };
+        for &(graph, threads) in variants {
+            let id = match (graph, threads) {
+                (true, _) => format!("update_{m}_candle_graph"),
+                (false, 1) => format!("update_{m}"),
+                (false, t) => format!("update_{m}_{t}_workers"),
+            };
+            let workers = hire_nn::par::Workers::new(threads).unwrap();
             g.bench_function(id, |b| {
                 b.iter(|| {
-                    let (logits, values, tape) = if graph {
-                        let (l, v) = agent.forward_graph(&x).unwrap();
-                        (l, v, None)
-                    } else {
-                        agent.forward_train(&x).unwrap()
-                    };
-                    let input = LossInput {
-                        logits: &logits,
-                        values: &values,
-                        actions: &actions,
-                        old_logp: &old_logp,
-                        advantages: &adv,
-                        returns: &ret,
-                        old_values: &oldv,
-                    };
-                    let (loss, _) = ppo_loss(&input, &coefs).unwrap();
-                    opt.backward_step_with(&loss, tape, Some(0.5)).unwrap()
+                    workers.run(|| {
+                        let (logits, values, tape) = if graph {
+                            let (l, v) = agent.forward_graph(&x).unwrap();
+                            (l, v, None)
+                        } else {
+                            agent.forward_train(&x).unwrap()
+                        };
+                        let input = LossInput {
+                            logits: &logits,
+                            values: &values,
+                            actions: &actions,
+                            old_logp: &old_logp,
+                            advantages: &adv,
+                            returns: &ret,
+                            old_values: &oldv,
+                        };
+                        let (loss, _) = ppo_loss(&input, &coefs).unwrap();
+                        opt.backward_step_with(&loss, tape, Some(0.5)).unwrap()
+                    })
                 })
             });
         }
         g.bench_function(format!("inference_{envs}"), |b| b.iter(|| agent.act_host(&xi).unwrap()));
+        let two = hire_nn::par::Workers::new(2).unwrap();
+        g.bench_function(format!("inference_{envs}_2_workers"), |b| {
+            b.iter(|| two.run(|| agent.act_host(&xi).unwrap()))
+        });
         g.finish();
     }
 }
