@@ -12,6 +12,9 @@
 # scripts/peer-minigrid-encoder.py, hire through `hire bench --peer --network minigrid`. Its rows
 # are the paper's four rewards, C(N,R,I) and S(N,R,I,E).
 #
+# `HIRE=<binary>` times that hire build instead of building this tree (for a ratio against an older
+# build, run alternately on the same machine).
+#
 # Not part of CI (it needs torch and the peer script).
 set -euo pipefail
 PY=${1:?python with torch and rllte-core}
@@ -20,7 +23,10 @@ STEPS=${3:-50176}
 MODE=${4:-espeholt}
 cd "$(dirname "$0")/.."
 export RAYON_NUM_THREADS=1 OMP_NUM_THREADS=1 OMP_WAIT_POLICY=PASSIVE
-cargo build --release -q -p hire-cli
+if [ -z "${HIRE:-}" ]; then
+  cargo build --release -q -p hire-cli
+  HIRE=target/release/hire
+fi
 printf '%-10s %10s %10s %7s %12s %12s %7s\n' spec peer_sps hire_sps ratio peer_irs_s hire_irs_s ratio
 # hire spec | peer --irs | peer --fusion
 case "$MODE" in
@@ -35,7 +41,7 @@ esac
 echo "mode $MODE, $STEPS steps per row, load: $(cut -d' ' -f1-3 /proc/loadavg)"
 for row in "${ROWS[@]}"; do
   IFS='|' read -r spec irs fusion <<<"$row"
-  hire=$(target/release/hire bench --peer --network "$MODE" --steps "$STEPS" --specs "$spec" --json | tail -1)
+  hire=$("$HIRE" bench --peer --network "$MODE" --steps "$STEPS" --specs "$spec" --json | tail -1)
   peer=$("${PEER_RUN[@]}" --env MiniGrid-MultiRoom-N6-v0 --irs "$irs" --fusion "$fusion" --threads 1 --total-steps "$STEPS" | tail -1)
   "$PY" -c '
 import json, sys

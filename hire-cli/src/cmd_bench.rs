@@ -86,11 +86,12 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
     // every module at 512 (reference: the README's "Speed" section).
     let module_latent = if network == "espeholt" { 128 } else { 512 };
     say!(
-        "hire bench: {} on {}, {} steps per row, {} envs, network {network}, GEMM threads {}",
+        "hire bench: {} on {}, {} steps per row, {} envs, network {network}, {} workers, GEMM threads {}",
         if a.peer { "peer configuration" } else { "hire defaults" },
         a.env,
         steps_per_row,
         num_envs.map_or_else(|| "the preset's".to_string(), |n| n.to_string()),
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "?".into())
     );
     say!(
