@@ -25,8 +25,9 @@ where
     }
 }
 
-/// A pool of `n` worker threads for one trainer (or `None` work-sharing at all for `n = 1`):
-/// [`Workers::run`] runs a closure on one of them, so the [`join`]s inside can use the others.
+/// A pool of `n` worker threads for one trainer (no pool for `n = 1`: everything runs on the
+/// caller): [`Workers::run`] runs a closure on one of them, so the [`join`]s inside can use the
+/// others.
 #[derive(Debug)]
 pub struct Workers(Option<rayon::ThreadPool>);
 
@@ -42,11 +43,6 @@ impl Workers {
             .build()
             .map(|p| Workers(Some(p)))
             .map_err(|e| hire_core::Error::backend(format!("cannot start {n} worker threads: {e}")))
-    }
-
-    /// The number of workers.
-    pub fn count(&self) -> usize {
-        self.0.as_ref().map_or(1, |p| p.current_num_threads())
     }
 
     /// `f` on a worker of this pool (on the caller with one worker).
