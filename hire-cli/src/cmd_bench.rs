@@ -91,7 +91,7 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
         a.env,
         steps_per_row,
         num_envs.map_or_else(|| "the preset's".to_string(), |n| n.to_string()),
-        std::thread::available_parallelism().map_or(1, |n| n.get()),
+        hire_ppo::PpoConfig::default().resolved_threads(),
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "?".into())
     );
     say!(

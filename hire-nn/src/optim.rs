@@ -127,10 +127,7 @@ impl InplaceOp1 for Scale {
 /// `max_norm / (norm + 1e-6)`. Returns the norm before clipping.
 pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Result<f32> {
     let norm = grad_norm(grads, vars)?;
-    if !norm.is_finite() {
-        return Err(Error::NonFinite("gradient norm".into()));
-    }
-    let coef = max_norm / (norm as f64 + 1e-6);
+    let coef = clip_factor(norm, max_norm)?;
     if coef < 1.0 {
         for v in vars {
             let Some(g) = grads.remove(v.as_tensor()) else { continue };
@@ -146,6 +143,15 @@ pub fn clip_grad_norm(grads: &mut GradStore, vars: &[Var], max_norm: f64) -> Res
         }
     }
     Ok(norm)
+}
+
+/// torch's clipping factor `max_norm / (norm + 1e-6)` (applied only where below 1); a non-finite
+/// norm is an error.
+fn clip_factor(norm: f32, max_norm: f64) -> Result<f64> {
+    if !norm.is_finite() {
+        return Err(Error::NonFinite("gradient norm".into()));
+    }
+    Ok(max_norm / (norm as f64 + 1e-6))
 }
 
 /// Add the gradients of `vars` in `from` to those in `into` (gradient accumulation over
@@ -397,10 +403,7 @@ impl Adam {
             self.step(grads)?;
             return Ok(norm);
         };
-        if !norm.is_finite() {
-            return Err(Error::NonFinite("gradient norm".into()));
-        }
-        let coef = max / (norm as f64 + 1e-6);
+        let coef = clip_factor(norm, max)?;
         self.step_clipped(grads, (coef < 1.0).then_some(coef as f32))?;
         Ok(norm)
     }

@@ -160,8 +160,9 @@ pub struct PpoConfig {
     /// Random-action warm-up steps per env for observation normalisers (0 = `20 * num_steps`).
     pub warmup_steps: usize,
     /// Worker threads (0 = one per core the OS gives the process). With more than one, the reward
-    /// modules' training runs beside the PPO update and their scoring is spread over the threads;
-    /// each GEMM stays on one thread ([`crate::set_threads`]). Results do not depend on it.
+    /// modules' training runs beside the PPO update, their scoring is spread over the threads, and
+    /// an idle worker takes halves of large GEMMs and of Adam's passes (`hire_nn::par`); no GEMM
+    /// spreads over threads by itself ([`crate::set_threads`]). Results do not depend on it.
     pub threads: usize,
     /// Write a checkpoint every this many updates (0 = only at the end).
     pub checkpoint_every: u64,

@@ -384,7 +384,7 @@ impl Trainer {
             let queue = Mutex::new(VecDeque::from(jobs));
             if threads > 1 && use_hook {
                 let helpers: Vec<Mutex<Result<f64>>> = (1..threads).map(|_| Mutex::new(Ok(0.0))).collect();
-                let p = rayon::scope(|s| {
+                let (p, mine) = rayon::scope(|s| {
                     for h in &helpers {
                         let queue = &queue;
                         s.spawn(move |_| *lock(h) = run_jobs(queue));
@@ -393,7 +393,6 @@ impl Trainer {
                     let mine = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
                     (p, mine)
                 });
-                let (p, mine) = p;
                 let busy = helpers.into_iter().try_fold(mine?, |a, h| {
                     let theirs = h.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
                     Ok::<f64, Error>(a + theirs?)
