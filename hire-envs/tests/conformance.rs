@@ -59,3 +59,22 @@ fn a_tampered_trace_reports_the_first_mismatch() {
     assert!(matches!(&rep.seed, ModeOutcome::Mismatch(m) if m.step == 0 && m.field == "grid"), "{rep}");
     assert!(!rep.layout.is_ok());
 }
+
+#[test]
+fn an_obstacle_outside_the_grid_is_an_error_not_a_panic() {
+    use hire_envs::minigrid::trace;
+    use hire_envs::minigrid::verify::{ModeOutcome, verify_episodes};
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/minigrid/Dynamic-Obstacles-5x5__seed0__random3.jsonl.gz");
+    let mut eps = trace::load(&p).unwrap();
+    assert!(verify_episodes(&p, &eps).is_ok());
+    // Found by the trace fuzzer: an obstacle moved off the grid used to index past the cells.
+    for bad in [[164, 1], [5, 2], [-1, 0]] {
+        eps[0].reset.task["obstacles"][0] = serde_json::json!(bad);
+        let rep = verify_episodes(&p, &eps);
+        match &rep.layout {
+            ModeOutcome::Error(e) => assert!(e.contains("outside the 5 x 5 grid"), "{e}"),
+            other => panic!("expected an error for obstacle {bad:?}, got {other:?}"),
+        }
+    }
+}

@@ -180,6 +180,9 @@ impl PpoConfig {
     pub const MAX_ENVS: usize = 1 << 16;
     /// Largest rollout (`num_envs * num_steps`) accepted.
     pub const MAX_BATCH: usize = 1 << 24;
+    /// Largest `threads` accepted: each is an OS thread with its own stack, and past the cores
+    /// they only take turns.
+    pub const MAX_THREADS: usize = 1024;
 
     /// Preset names.
     pub const PRESETS: [&'static str; 4] = ["minigrid", "procgen", "ale5", "classic"];
@@ -403,6 +406,9 @@ impl PpoConfig {
         if self.num_envs > Self::MAX_ENVS {
             return bad("num_envs", &format!("at most {}", Self::MAX_ENVS), self.num_envs);
         }
+        if self.threads > Self::MAX_THREADS {
+            return bad("threads", &format!("at most {} (0 = one per core)", Self::MAX_THREADS), self.threads);
+        }
         if self.num_envs.checked_mul(self.num_steps).is_none_or(|b| b > Self::MAX_BATCH) {
             return bad(
                 "num_steps",
@@ -524,6 +530,7 @@ mod tests {
             ("num_envs", "1152921504606846976", "`num_envs` must be at most 65536"),
             ("num_steps", "100000000", "num_envs * num_steps is at most"),
             ("minibatch_size", "100000", "`minibatch_size` must be at most"),
+            ("threads", "15746", "`threads` must be at most 1024"),
             ("kappa", "1", "`kappa` must be in [0, 1)"),
             ("network", "resnet", "`network`: `auto` or an encoder name"),
         ];

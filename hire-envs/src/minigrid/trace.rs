@@ -197,6 +197,13 @@ impl MiniGridEnv {
         if let Some(obs) = task.get("obstacles").and_then(|o| o.as_array()) {
             env.task.obstacles =
                 obs.iter().filter_map(|p| Some((p.get(0)?.as_i64()? as i32, p.get(1)?.as_i64()? as i32))).collect();
+            // The obstacles' cells are written by `step`, so each must lie inside the grid.
+            if let Some(&(x, y)) = env.task.obstacles.iter().find(|&&(x, y)| !env.in_grid(x, y)) {
+                return Err(Error::Invalid(format!(
+                    "obstacle ({x}, {y}) is outside the {} x {} grid",
+                    rec.width, rec.height
+                )));
+            }
         }
         env.step_count = 0;
         env.refresh_obs();
