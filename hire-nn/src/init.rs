@@ -93,7 +93,8 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut (impl RngCore +
 /// column `j` multiplied by `sign(R_jj)`.
 ///
 /// Works on columns stored contiguously (column-major), so every inner loop is a contiguous dot
-/// product or axpy: a 3136 x 512 matrix (the Nature CNN's Linear) takes well under a second.
+/// product or axpy, and reflects eight columns at a time ([`reflect_all`]): a 1024 x 512 matrix
+/// (the MiniGrid encoder's Linear) takes about 0.1 s.
 fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
     let mut cols: Vec<Vec<f64>> = (0..n).map(|j| (0..m).map(|i| a[i * n + j]).collect()).collect();
     let mut vs: Vec<Vec<f64>> = Vec::with_capacity(n);
@@ -109,19 +110,17 @@ fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
         if vnorm > 0.0 {
             v.iter_mut().for_each(|x| *x /= vnorm);
             // A[k.., j] -= 2 v (v . A[k.., j]) for the remaining columns.
-            for col in cols[k..].iter_mut() {
-                reflect(&mut col[k..], &v);
-            }
+            reflect_all(&mut cols[k..], k, &v);
         }
         diag[k] = cols[k][k];
         vs.push(v);
     }
-    // Q = H_0 ... H_{n-1} I[:, :n], applied from the last reflector, column by column.
+    // Q = H_0 ... H_{n-1} I[:, :n], applied from the last reflector, column by column. When
+    // H_k is applied, the columns j < k are still e_j, zero in the rows k.. it touches: their
+    // dot product is exactly zero and `reflect` would leave them as they are, so they are skipped.
     let mut q: Vec<Vec<f64>> = (0..n).map(|j| (0..m).map(|i| f64::from(u8::from(i == j))).collect()).collect();
     for k in (0..n).rev() {
-        for col in q.iter_mut() {
-            reflect(&mut col[k..], &vs[k]);
-        }
+        reflect_all(&mut q[k..], k, &vs[k]);
     }
     let mut out = vec![0f64; m * n];
     for (j, col) in q.iter().enumerate() {
@@ -132,6 +131,37 @@ fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
     }
     out
 }
+
+/// [`reflect`] of rows `k..` of every column, [`GROUP`] columns at a time. Each column's dot
+/// product adds its terms in `reflect`'s order, so the bits are the same; interleaving the
+/// group's dot products lets the additions overlap instead of each waiting for the one before
+/// (one column at a time, the loop was latency-bound and most of a run's start-up).
+fn reflect_all(cols: &mut [Vec<f64>], k: usize, v: &[f64]) {
+    let len = v.len();
+    let mut groups = cols.chunks_exact_mut(GROUP);
+    for g in &mut groups {
+        let mut it = g.iter_mut();
+        let xs: [&mut [f64]; GROUP] = std::array::from_fn(|_| &mut it.next().expect("a full group")[k..k + len]);
+        let mut dot = [0f64; GROUP];
+        for (i, &vi) in v.iter().enumerate() {
+            for (d, x) in dot.iter_mut().zip(&xs) {
+                *d += x[i] * vi;
+            }
+        }
+        for (x, dot) in xs.into_iter().zip(dot) {
+            if dot != 0.0 {
+                x.iter_mut().zip(v).for_each(|(a, b)| *a -= 2.0 * b * dot);
+            }
+        }
+    }
+    for col in groups.into_remainder() {
+        reflect(&mut col[k..], v);
+    }
+}
+
+/// Columns per group in [`reflect_all`]: enough independent additions in flight to hide their
+/// latency.
+const GROUP: usize = 8;
 
 /// `x -= 2 v (v . x)` (a Householder reflection with unit `v`).
 fn reflect(x: &mut [f64], v: &[f64]) {
@@ -163,6 +193,58 @@ mod tests {
             }
         }
         worst
+    }
+
+    /// The clear version: one column at a time, as `householder_q` was first written.
+    fn householder_q_one_column_at_a_time(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
+        let mut cols: Vec<Vec<f64>> = (0..n).map(|j| (0..m).map(|i| a[i * n + j]).collect()).collect();
+        let mut vs = Vec::new();
+        let mut diag = vec![0f64; n];
+        for k in 0..n {
+            let x = &cols[k][k..];
+            let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let alpha = if x[0] >= 0.0 { -norm } else { norm };
+            let mut v = x.to_vec();
+            v[0] -= alpha;
+            let vnorm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if vnorm > 0.0 {
+                v.iter_mut().for_each(|x| *x /= vnorm);
+                for col in cols[k..].iter_mut() {
+                    reflect(&mut col[k..], &v);
+                }
+            }
+            diag[k] = cols[k][k];
+            vs.push(v);
+        }
+        let mut q: Vec<Vec<f64>> = (0..n).map(|j| (0..m).map(|i| f64::from(u8::from(i == j))).collect()).collect();
+        for k in (0..n).rev() {
+            for col in q.iter_mut() {
+                reflect(&mut col[k..], &vs[k]);
+            }
+        }
+        let mut out = vec![0f64; m * n];
+        for (j, col) in q.iter().enumerate() {
+            let sign = if diag[j] < 0.0 { -1.0 } else { 1.0 };
+            for (i, &x) in col.iter().enumerate() {
+                out[i * n + j] = sign * x;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn grouped_reflections_give_the_bits_of_one_column_at_a_time() {
+        let mut rng = StdRng::seed_from_u64(7);
+        // Column counts around the groups of eight; a zero column and a repeated one.
+        for (m, n) in [(1, 1), (5, 3), (9, 7), (17, 8), (20, 9), (64, 17), (130, 64), (40, 40)] {
+            let mut a: Vec<f64> = (0..m * n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
+            if n >= 3 {
+                (0..m).for_each(|i| a[i * n + 1] = 0.0);
+                (0..m).for_each(|i| a[i * n + 2] = a[i * n]);
+            }
+            let (fast, clear) = (householder_q(m, n, a.clone()), householder_q_one_column_at_a_time(m, n, a));
+            assert!(fast.iter().zip(&clear).all(|(x, y)| x.to_bits() == y.to_bits()), "{m} x {n}");
+        }
     }
 
     #[test]
