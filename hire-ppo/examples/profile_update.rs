@@ -34,7 +34,7 @@ fn main() {
     let c =
         LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, clipped_heads: 1, ent_coef: 0.01, vf_coef: 0.5 };
     let env_num = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<usize>().ok());
-    let reps = if kind == EncoderKind::Impala { 2 } else { env_num("REPS").unwrap_or(20) };
+    let reps = env_num("REPS").unwrap_or(if kind == EncoderKind::Impala { 2 } else { 20 });
     let workers = hire_nn::par::Workers::new(env_num("HIRE_THREADS").unwrap_or(1)).unwrap();
     let mut best = f64::MAX;
     let (mut tf, mut tl, mut tb, mut ts, mut tcb) = (0.0, 0.0, 0.0, 0.0, 0.0);

@@ -100,8 +100,52 @@ struct Saved {
 }
 
 /// 3x3 / stride 2 / padding 1 max pooling of `batch` NHWC images; the winners' input indices go
-/// to `arg` (first of equal values).
-fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], arg: &mut [u32]) {
+/// to `arg` when a backward will need them (first of equal values).
+///
+/// The window's taps are visited in row-major order and each channel keeps the first maximum,
+/// as [`max_pool_reference`] does; the channel loop is branch-free so that it runs in SIMD lanes
+/// (the scalar loop was a tenth of a Procgen update).
+fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], mut arg: Option<&mut [u32]>) {
+    let (ho, wo) = (pooled(h), pooled(w));
+    for b in 0..batch {
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let o = ((b * ho + oy) * wo + ox) * c;
+                let yo = &mut y[o..o + c];
+                yo.fill(f32::NEG_INFINITY);
+                let mut ao = arg.as_deref_mut().map(|a| &mut a[o..o + c]);
+                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(h) {
+                    for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(w) {
+                        let i = ((b * h + iy) * w + ix) * c;
+                        let xi = &x[i..i + c];
+                        match ao.as_deref_mut() {
+                            Some(ao) => {
+                                for (ch, ((yv, av), &v)) in yo.iter_mut().zip(ao.iter_mut()).zip(xi).enumerate() {
+                                    // A NaN wins and propagates, as in candle's maximum. The
+                                    // choice is a bit mask, not a branch, so the loop runs in
+                                    // SIMD lanes.
+                                    let m = 0u32.wrapping_sub(u32::from((v > *yv) | v.is_nan()));
+                                    *yv = f32::from_bits((v.to_bits() & m) | (yv.to_bits() & !m));
+                                    *av = (((i + ch) as u32) & m) | (*av & !m);
+                                }
+                            }
+                            None => {
+                                for (yv, &v) in yo.iter_mut().zip(xi) {
+                                    let m = 0u32.wrapping_sub(u32::from((v > *yv) | v.is_nan()));
+                                    *yv = f32::from_bits((v.to_bits() & m) | (yv.to_bits() & !m));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The clear version of [`max_pool`] (the test oracle): one branch per value.
+#[cfg(test)]
+fn max_pool_reference(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], arg: &mut [u32]) {
     let (ho, wo) = (pooled(h), pooled(w));
     for b in 0..batch {
         for oy in 0..ho {
@@ -113,7 +157,6 @@ fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32]
                         let i = ((b * h + iy) * w + ix) * c;
                         for ch in 0..c {
                             let v = x[i + ch];
-                            // A NaN wins and propagates, as in candle's maximum.
                             if v > y[o + ch] || v.is_nan() {
                                 y[o + ch] = v;
                                 arg[o + ch] = (i + ch) as u32;
@@ -205,9 +248,13 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
             }
             Node::MaxPool { src, h, w, c } => {
                 y.resize(size, 0.0);
-                let mut arg = vec![0u32; size];
-                max_pool(val(src)?, batch, h, w, c, &mut y, &mut arg);
-                saved.argmax[i] = Some(arg);
+                if keep {
+                    let mut arg = vec![0u32; size];
+                    max_pool(val(src)?, batch, h, w, c, &mut y, Some(&mut arg));
+                    saved.argmax[i] = Some(arg);
+                } else {
+                    max_pool(val(src)?, batch, h, w, c, &mut y, None);
+                }
             }
         }
         saved.values[i] = Some(y);
@@ -354,5 +401,43 @@ impl GraphTape {
         g_of.into_iter().flatten().for_each(|v| pool.put(v));
         recycle(pool, self.saved);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn max_pool_equals_the_branchy_reference_with_ties_nan_and_infinities() {
+        let mut state = 0x9e37_79b9_u32;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state
+        };
+        for (batch, h, w, c) in [(1, 1, 1, 1), (2, 5, 4, 3), (3, 8, 8, 16), (2, 7, 9, 32), (1, 16, 16, 17)] {
+            // Few distinct values, so that windows hold ties; some NaN and -inf.
+            let x: Vec<f32> = (0..batch * h * w * c)
+                .map(|_| match next() % 16 {
+                    0 => f32::NAN,
+                    1 => f32::NEG_INFINITY,
+                    r => (r % 5) as f32 - 2.0,
+                })
+                .collect();
+            let n = batch * pooled(h) * pooled(w) * c;
+            let (mut y_ref, mut arg_ref) = (vec![0f32; n], vec![u32::MAX; n]);
+            max_pool_reference(&x, batch, h, w, c, &mut y_ref, &mut arg_ref);
+            let (mut y, mut arg) = (vec![0f32; n], vec![u32::MAX; n]);
+            max_pool(&x, batch, h, w, c, &mut y, Some(&mut arg));
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&y), bits(&y_ref), "{batch} x {h} x {w} x {c}");
+            assert_eq!(arg, arg_ref, "{batch} x {h} x {w} x {c}");
+            let mut y_only = vec![0f32; n];
+            max_pool(&x, batch, h, w, c, &mut y_only, None);
+            assert_eq!(bits(&y_only), bits(&y_ref), "{batch} x {h} x {w} x {c}, no winners");
+            assert!(y_ref.iter().any(|v| v.is_nan()) || n < 8, "the case holds a NaN window");
+        }
     }
 }
