@@ -28,6 +28,12 @@ impl Geometry {
         self.k * self.k * self.c + 1
     }
 
+    /// Images in the first half when `batch` images of patch rows of `rl` values are worth
+    /// cutting in two.
+    fn halves(&self, batch: usize, rl: usize) -> Option<usize> {
+        (batch >= 2 && batch * self.ho * self.wo * rl >= crate::par::PAR_MIN).then_some(batch / 2)
+    }
+
     /// Visit every `(row offset, input offset, len)` run of contiguous values of the im2col of
     /// `batch` NHWC images with rows of `rl` values (the patch first, in `(dy, dx, c)` order): a
     /// whole kernel row (`k * C` values) when it lies inside the image, else one pixel (`C`) at
@@ -65,7 +71,16 @@ impl Geometry {
 
     /// The im2col rows (`rl` values each, patch first) of `batch` NHWC images `x` into `dst`:
     /// every patch value is written (padding as 0), columns past the patch are left alone.
+    ///
+    /// A large batch is done in two halves of images ([`crate::par::join`]); each image's values
+    /// are written as in one pass, so the halves change nothing but who writes them.
     pub(crate) fn gather(&self, batch: usize, rl: usize, x: &[f32], dst: &mut [f32]) {
+        if let Some(b1) = self.halves(batch, rl) {
+            let (x1, x2) = x.split_at(b1 * self.h * self.w * self.c);
+            let (d1, d2) = dst.split_at_mut(b1 * self.ho * self.wo * rl);
+            crate::par::join(|| self.gather(b1, rl, x1, d1), || self.gather(batch - b1, rl, x2, d2));
+            return;
+        }
         self.for_each_run(batch, rl, |d, s, n| match s {
             Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
             None => dst[d..d + n].fill(0.0),
@@ -74,7 +89,15 @@ impl Geometry {
 
     /// The adjoint of [`gather`](Self::gather): `dst` (NHWC, cleared first) gets the sum of the
     /// patch values of `cols` that were read from each input value.
+    /// Split in image halves as [`gather`](Self::gather) is: an input value only gathers from
+    /// its own image's rows, so each sum adds the same terms in the same order.
     pub(crate) fn scatter_add(&self, batch: usize, rl: usize, cols: &[f32], dst: &mut [f32]) {
+        if let Some(b1) = self.halves(batch, rl) {
+            let (c1, c2) = cols.split_at(b1 * self.ho * self.wo * rl);
+            let (d1, d2) = dst.split_at_mut(b1 * self.h * self.w * self.c);
+            crate::par::join(|| self.scatter_add(b1, rl, c1, d1), || self.scatter_add(batch - b1, rl, c2, d2));
+            return;
+        }
         dst.fill(0.0);
         self.for_each_run(batch, rl, |s, d, n| {
             if let Some(d) = d {
@@ -302,5 +325,45 @@ impl CustomOp3 for AffineRelu {
             None
         };
         Ok((dx, dm, db))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A batch large enough to be cut in halves gives, on one worker and on two, what the images
+    /// give one at a time (never cut): the same patches, and the same sums bit for bit.
+    #[test]
+    fn gather_and_scatter_in_halves_equal_one_image_at_a_time() {
+        let g = Geometry { h: 32, w: 31, c: 16, k: 3, stride: 1, pad: 1, ho: 32, wo: 31 };
+        let (batch, rl) = (6, g.row_len());
+        let (per_x, per_rows) = (g.h * g.w * g.c, g.ho * g.wo * rl);
+        assert!(g.halves(batch, rl).is_some(), "the case must be cut");
+        let x: Vec<f32> = (0..batch * per_x).map(|i| ((i * 7919) % 1013) as f32 * 0.01 - 5.0).collect();
+        let cols: Vec<f32> = (0..batch * per_rows).map(|i| ((i * 104_729) % 997) as f32 * 0.003 - 1.5).collect();
+        let (mut rows_one, mut dx_one) = (vec![f32::NAN; batch * per_rows], vec![f32::NAN; batch * per_x]);
+        for b in 0..batch {
+            let rows = &mut rows_one[b * per_rows..(b + 1) * per_rows];
+            g.gather(1, rl, &x[b * per_x..(b + 1) * per_x], rows);
+            g.scatter_add(1, rl, &cols[b * per_rows..(b + 1) * per_rows], &mut dx_one[b * per_x..(b + 1) * per_x]);
+        }
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        let two = crate::par::Workers::new(2).unwrap();
+        for on_two in [false, true] {
+            let (mut rows, mut dx) = (vec![f32::NAN; batch * per_rows], vec![f32::NAN; batch * per_x]);
+            let mut work = || {
+                g.gather(batch, rl, &x, &mut rows);
+                g.scatter_add(batch, rl, &cols, &mut dx);
+            };
+            if on_two {
+                two.run(work)
+            } else {
+                work()
+            }
+            // The bias column is not the gather's to write: it stays NaN in both.
+            assert_eq!(bits(&rows), bits(&rows_one), "patches, two workers: {on_two}");
+            assert_eq!(bits(&dx), bits(&dx_one), "sums, two workers: {on_two}");
+        }
     }
 }

@@ -58,9 +58,9 @@ const SUM_CHUNK: usize = 1024;
 /// Chunks summed at a time by [`chunk_sums`], each by its own accumulator.
 const LANES: usize = 8;
 
-/// Slices at least this long are split in halves for [`crate::par::join`] by the passes here
-/// (elementwise, or at chunk boundaries, so the halves give the same bits as one pass).
-const PAR_MIN: usize = 1 << 16;
+// Slices of at least `PAR_MIN` values are split in halves for `join` by the passes here
+// (elementwise, or at chunk boundaries, so the halves give the same bits as one pass).
+use crate::par::PAR_MIN;
 
 /// `sum x^2`: an f32 sum per chunk of [`SUM_CHUNK`] values, in order, and the chunks' sums added
 /// in f64, in order (fast and accurate enough for a norm).

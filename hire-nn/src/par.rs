@@ -9,6 +9,10 @@
 //! write disjoint parts of the output and are cut the same way whatever the thread count, so a
 //! seeded run gives the same bits with any number of workers.
 
+/// Work of at least this many values is worth cutting in two for [`join`]: below it, the cost
+/// of offering a half to another worker is a sizeable part of the work.
+pub(crate) const PAR_MIN: usize = 1 << 16;
+
 /// Run `a` and `b`, side by side when this thread is a worker of a pool of two or more threads
 /// (rayon's work stealing: `b` runs here unless an idle worker took it first), else one after
 /// the other.

@@ -104,9 +104,43 @@ struct Saved {
 ///
 /// The window's taps are visited in row-major order and each channel keeps the first maximum,
 /// as [`max_pool_reference`] does; the channel loop is branch-free so that it runs in SIMD lanes
-/// (the scalar loop was a tenth of a Procgen update).
-fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], mut arg: Option<&mut [u32]>) {
+/// (the scalar loop was a tenth of a Procgen update). A large batch is done in two halves of
+/// images ([`hire_nn::par::join`](crate::par::join)), which write disjoint outputs.
+fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], arg: Option<&mut [u32]>) {
+    max_pool_from(x, 0, batch, h, w, c, y, arg);
+}
+
+/// [`max_pool`] of images whose first value is input index `base` (the winners are input indices
+/// of the whole batch).
+#[allow(clippy::too_many_arguments)]
+fn max_pool_from(
+    x: &[f32],
+    base: usize,
+    batch: usize,
+    h: usize,
+    w: usize,
+    c: usize,
+    y: &mut [f32],
+    mut arg: Option<&mut [u32]>,
+) {
     let (ho, wo) = (pooled(h), pooled(w));
+    if batch >= 2 && y.len() >= crate::par::PAR_MIN {
+        let b1 = batch / 2;
+        let (x1, x2) = x.split_at(b1 * h * w * c);
+        let (y1, y2) = y.split_at_mut(b1 * ho * wo * c);
+        let (a1, a2) = match arg {
+            Some(a) => {
+                let (a1, a2) = a.split_at_mut(b1 * ho * wo * c);
+                (Some(a1), Some(a2))
+            }
+            None => (None, None),
+        };
+        crate::par::join(
+            || max_pool_from(x1, base, b1, h, w, c, y1, a1),
+            || max_pool_from(x2, base + x1.len(), batch - b1, h, w, c, y2, a2),
+        );
+        return;
+    }
     for b in 0..batch {
         for oy in 0..ho {
             for ox in 0..wo {
@@ -126,7 +160,7 @@ fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32]
                                     // SIMD lanes.
                                     let m = 0u32.wrapping_sub(u32::from((v > *yv) | v.is_nan()));
                                     *yv = f32::from_bits((v.to_bits() & m) | (yv.to_bits() & !m));
-                                    *av = (((i + ch) as u32) & m) | (*av & !m);
+                                    *av = (((base + i + ch) as u32) & m) | (*av & !m);
                                 }
                             }
                             None => {
@@ -417,7 +451,17 @@ mod tests {
             state ^= state << 5;
             state
         };
-        for (batch, h, w, c) in [(1, 1, 1, 1), (2, 5, 4, 3), (3, 8, 8, 16), (2, 7, 9, 32), (1, 16, 16, 17)] {
+        // The last case is large enough to be done in halves; it runs on two workers too.
+        let two = crate::par::Workers::new(2).unwrap();
+        for (batch, h, w, c, on_two) in [
+            (1, 1, 1, 1, false),
+            (2, 5, 4, 3, false),
+            (3, 8, 8, 16, false),
+            (2, 7, 9, 32, false),
+            (1, 16, 16, 17, false),
+            (5, 63, 64, 16, false),
+            (5, 63, 64, 16, true),
+        ] {
             // Few distinct values, so that windows hold ties; some NaN and -inf.
             let x: Vec<f32> = (0..batch * h * w * c)
                 .map(|_| match next() % 16 {
@@ -429,13 +473,14 @@ mod tests {
             let n = batch * pooled(h) * pooled(w) * c;
             let (mut y_ref, mut arg_ref) = (vec![0f32; n], vec![u32::MAX; n]);
             max_pool_reference(&x, batch, h, w, c, &mut y_ref, &mut arg_ref);
+            let run = |f: &mut (dyn FnMut() + Send)| if on_two { two.run(f) } else { f() };
             let (mut y, mut arg) = (vec![0f32; n], vec![u32::MAX; n]);
-            max_pool(&x, batch, h, w, c, &mut y, Some(&mut arg));
+            run(&mut || max_pool(&x, batch, h, w, c, &mut y, Some(&mut arg)));
             let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&y), bits(&y_ref), "{batch} x {h} x {w} x {c}");
             assert_eq!(arg, arg_ref, "{batch} x {h} x {w} x {c}");
             let mut y_only = vec![0f32; n];
-            max_pool(&x, batch, h, w, c, &mut y_only, None);
+            run(&mut || max_pool(&x, batch, h, w, c, &mut y_only, None));
             assert_eq!(bits(&y_only), bits(&y_ref), "{batch} x {h} x {w} x {c}, no winners");
             assert!(y_ref.iter().any(|v| v.is_nan()) || n < 8, "the case holds a NaN window");
         }
