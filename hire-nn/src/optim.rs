@@ -13,6 +13,9 @@ use candle_core::{CpuStorage, DType, InplaceOp1, InplaceOp2, InplaceOp3, Layout,
 use candle_nn::VarMap;
 
 use crate::backend::HireResultExt;
+// Slices of at least `PAR_MIN` values are split in halves for `join` by the passes here
+// (elementwise, or at chunk boundaries, so the halves give the same bits as one pass).
+use crate::par::PAR_MIN;
 use hire_core::{Error, Result};
 
 /// Every variable of `varmap`, sorted by name. `VarMap` is a `HashMap`, so its own order changes
@@ -57,10 +60,6 @@ const SUM_CHUNK: usize = 1024;
 
 /// Chunks summed at a time by [`chunk_sums`], each by its own accumulator.
 const LANES: usize = 8;
-
-// Slices of at least `PAR_MIN` values are split in halves for `join` by the passes here
-// (elementwise, or at chunk boundaries, so the halves give the same bits as one pass).
-use crate::par::PAR_MIN;
 
 /// `sum x^2`: an f32 sum per chunk of [`SUM_CHUNK`] values, in order, and the chunks' sums added
 /// in f64, in order (fast and accurate enough for a norm).

@@ -1,6 +1,6 @@
-//! Times the pieces of one PPO minibatch step on the MiniGrid agent (optimisation work).
+//! Times the pieces of one PPO minibatch step of a preset agent (optimisation work).
 //! `RAYON_NUM_THREADS=1 cargo run --release -p hire-ppo --example profile_update [minibatch] [network]`
-//! (network `minigrid` or `espeholt`); the last line is JSON for `scripts/bench-vs-torch.sh`.
+//! (network `minigrid`, `espeholt` or `impala`); the last line is JSON for `scripts/bench-vs-torch.sh`.
 //! `HIRE_THREADS=2` runs it on two workers, as a trainer with `--threads 2` does (large GEMMs
 //! cut in halves that the other worker takes, `hire_nn::par`); `REPS` sets the repetitions.
 use std::time::Instant;
