@@ -6,6 +6,8 @@
 //! in candle, unlike its conv2d backward (conv_transpose2d and a batch-as-channel conv2d) and
 //! unlike `narrow`+`cat` patch gathering (non-contiguous copies and zero-padded adds).
 
+use std::ops::Range;
+
 use candle_core::backend::BackendStorage;
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor, bail};
 
@@ -30,43 +32,73 @@ impl Geometry {
 
     /// Images in the first half when `batch` images of patch rows of `rl` values are worth
     /// cutting in two.
-    fn halves(&self, batch: usize, rl: usize) -> Option<usize> {
+    pub(crate) fn halves(&self, batch: usize, rl: usize) -> Option<usize> {
         (batch >= 2 && batch * self.ho * self.wo * rl >= crate::par::PAR_MIN).then_some(batch / 2)
     }
 
-    /// Visit every `(row offset, input offset, len)` run of contiguous values of the im2col of
-    /// `batch` NHWC images with rows of `rl` values (the patch first, in `(dy, dx, c)` order): a
-    /// whole kernel row (`k * C` values) when it lies inside the image, else one pixel (`C`) at
-    /// a time. Runs on the zero padding come with input offset `None`.
-    fn for_each_run(&self, batch: usize, rl: usize, mut f: impl FnMut(usize, Option<usize>, usize)) {
+    /// Visit every `(row offset, input offset, len)` run of contiguous values of the im2col
+    /// rows `rows` of NHWC images (row `r` is output pixel `r % (Ho * Wo)` of image
+    /// `r / (Ho * Wo)`), in row order, each row `rl` values (the patch first, in `(dy, dx, c)`
+    /// order): a whole kernel row (`k * C` values) when it lies inside the image, else one pixel
+    /// (`C`) at a time. Row offsets count from the first of `rows`, input offsets from the first
+    /// image; runs on the zero padding come with input offset `None`.
+    fn for_each_run_in(&self, rows: Range<usize>, rl: usize, mut f: impl FnMut(usize, Option<usize>, usize)) {
         let g = *self;
-        let kc = g.k * g.c;
-        for b in 0..batch {
-            for oy in 0..g.ho {
-                for ox in 0..g.wo {
-                    let row = ((b * g.ho + oy) * g.wo + ox) * rl;
-                    let x0 = (ox * g.stride) as isize - g.pad as isize;
-                    let inside = x0 >= 0 && x0 as usize + g.k <= g.w;
-                    for dy in 0..g.k {
-                        let iy = (oy * g.stride + dy) as isize - g.pad as isize;
-                        if iy < 0 || iy >= g.h as isize {
-                            f(row + dy * kc, None, kc);
-                            continue;
-                        }
-                        let line = (b * g.h + iy as usize) * g.w;
-                        if inside {
-                            f(row + dy * kc, Some((line + x0 as usize) * g.c), kc);
-                            continue;
-                        }
-                        for dx in 0..g.k {
-                            let ix = x0 + dx as isize;
-                            let src = (ix >= 0 && ix < g.w as isize).then(|| (line + ix as usize) * g.c);
-                            f(row + dy * kc + dx * g.c, src, g.c);
-                        }
-                    }
+        let (kc, per) = (g.k * g.c, g.ho * g.wo);
+        if per == 0 || rows.is_empty() {
+            return;
+        }
+        let (mut b, mut oy, mut ox) = (rows.start / per, rows.start % per / g.wo, rows.start % g.wo);
+        for r in 0..rows.len() {
+            let row = r * rl;
+            let x0 = (ox * g.stride) as isize - g.pad as isize;
+            let inside = x0 >= 0 && x0 as usize + g.k <= g.w;
+            for dy in 0..g.k {
+                let iy = (oy * g.stride + dy) as isize - g.pad as isize;
+                if iy < 0 || iy >= g.h as isize {
+                    f(row + dy * kc, None, kc);
+                    continue;
+                }
+                let line = (b * g.h + iy as usize) * g.w;
+                if inside {
+                    f(row + dy * kc, Some((line + x0 as usize) * g.c), kc);
+                    continue;
+                }
+                for dx in 0..g.k {
+                    let ix = x0 + dx as isize;
+                    let src = (ix >= 0 && ix < g.w as isize).then(|| (line + ix as usize) * g.c);
+                    f(row + dy * kc + dx * g.c, src, g.c);
+                }
+            }
+            ox += 1;
+            if ox == g.wo {
+                (ox, oy) = (0, oy + 1);
+                if oy == g.ho {
+                    (oy, b) = (0, b + 1);
                 }
             }
         }
+    }
+
+    /// The im2col rows `rows` (`rl` values each, patch first) of the NHWC images `x` into `dst`
+    /// (`rows.len() * rl` values): every patch value is written (padding as 0), columns past the
+    /// patch are left alone. The building block of [`crate::tape`]'s blocked convolutions.
+    pub(crate) fn gather_rows(&self, rows: Range<usize>, rl: usize, x: &[f32], dst: &mut [f32]) {
+        self.for_each_run_in(rows, rl, |d, s, n| match s {
+            Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
+            None => dst[d..d + n].fill(0.0),
+        });
+    }
+
+    /// The adjoint of [`gather_rows`](Self::gather_rows), accumulating: adds the patch values of
+    /// `cols` (the rows `rows`) onto the NHWC input gradient `dst`, in the order of
+    /// [`scatter_add`](Self::scatter_add), so rows visited block by block, in order, give its sums.
+    pub(crate) fn scatter_rows(&self, rows: Range<usize>, rl: usize, cols: &[f32], dst: &mut [f32]) {
+        self.for_each_run_in(rows, rl, |s, d, n| {
+            if let Some(d) = d {
+                dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v);
+            }
+        });
     }
 
     /// The im2col rows (`rl` values each, patch first) of `batch` NHWC images `x` into `dst`:
@@ -81,10 +113,7 @@ impl Geometry {
             crate::par::join(|| self.gather(b1, rl, x1, d1), || self.gather(batch - b1, rl, x2, d2));
             return;
         }
-        self.for_each_run(batch, rl, |d, s, n| match s {
-            Some(s) => dst[d..d + n].copy_from_slice(&x[s..s + n]),
-            None => dst[d..d + n].fill(0.0),
-        });
+        self.gather_rows(0..batch * self.ho * self.wo, rl, x, dst);
     }
 
     /// The adjoint of [`gather`](Self::gather): `dst` (NHWC, cleared first) gets the sum of the
@@ -99,11 +128,7 @@ impl Geometry {
             return;
         }
         dst.fill(0.0);
-        self.for_each_run(batch, rl, |s, d, n| {
-            if let Some(d) = d {
-                dst[d..d + n].iter_mut().zip(&cols[s..s + n]).for_each(|(o, v)| *o += v);
-            }
-        });
+        self.scatter_rows(0..batch * self.ho * self.wo, rl, cols, dst);
     }
 }
 

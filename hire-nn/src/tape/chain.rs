@@ -7,6 +7,7 @@ use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, bail};
 
 use super::activations::Act;
+use super::conv::{conv_forward, conv_input_grad};
 use super::gemm::{Mat, act_backward, bias_act, gemm_into, matmul, matmul_new, set_len_written};
 use super::pool::{Pool, with_f32};
 use crate::im2col::Geometry;
@@ -60,16 +61,6 @@ fn conv_weight_unrows(rows: &[f32], o: usize, c: usize, k: usize) -> Vec<f32> {
     w
 }
 
-/// Bias-free im2col rows of `x` (NHWC, `batch` images) into `dst` (every value written).
-pub(super) fn gather_patches(g: &Geometry, batch: usize, x: &[f32], dst: &mut [f32]) {
-    g.gather(batch, g.k * g.k * g.c, x, dst);
-}
-
-/// Scatter-add patch-row gradients back onto the NHWC input gradient `dst` (cleared first).
-fn scatter_patches(g: &Geometry, batch: usize, cols: &[f32], dst: &mut [f32]) {
-    g.scatter_add(batch, g.k * g.k * g.c, cols, dst);
-}
-
 /// What one layer keeps for the backward pass.
 pub(super) struct Saved {
     /// The layer's input rows when they are not the previous output (patches, or the network input).
@@ -97,45 +88,50 @@ pub(super) fn forward(
         let (o, k) = (l.out(), l.k());
         // A conv's input rows are the patches of the current activation; a dense layer's are
         // the activation itself.
-        let (r, mut rows_buf, wrows) = match l.geo {
+        let (mut rows_buf, wrows, y) = match l.geo {
             Some(g) => {
+                // Gather, GEMM, bias and activation block by block (`conv`); the patches are
+                // kept whole only for the backward pass.
                 let r = batch * g.ho * g.wo;
-                let mut p = pool.take(r * k);
-                match &cur {
-                    Some(v) => gather_patches(&g, batch, v, &mut p),
-                    None => with_f32(x, |v| gather_patches(&g, batch, v, &mut p))?,
-                }
                 let mut wr = pool.take(o * k);
                 with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
-                (r, Some(p), Some(wr))
-            }
-            None => (batch, None, None),
-        };
-        // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
-        let mut y = if i == last { Vec::with_capacity(r * o) } else { pool.take(r * o) };
-        let gemm = |a: &[f32], y: &mut Vec<f32>| -> Result<()> {
-            // Into the vector's spare capacity (the pooled ones are already long enough).
-            let dst = y.as_mut_ptr();
-            match &wrows {
-                Some(wr) => gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(wr, k)),
-                None => with_f32(&l.weight, |w| gemm_into(dst, r, o, k, Mat::rows(a, k), Mat::t(w, k)))?,
-            }
-            if y.len() < r * o {
-                // SAFETY: the gemm_into just above wrote all r * o values of y's buffer, which has
-                // room for them (`Vec::with_capacity(r * o)`; pooled buffers are already that long).
-                #[allow(unsafe_code)]
-                unsafe {
-                    set_len_written(y, r * o)
+                let mut p = keep.then(|| pool.take(r * k));
+                let mut y = if i == last { vec![0f32; r * o] } else { pool.take(r * o) };
+                let mut run = |v: &[f32]| {
+                    with_f32(&l.bias, |b| conv_forward(&g, batch, v, &wr, b, l.act, p.as_deref_mut(), &mut y))
                 };
+                match &cur {
+                    Some(v) => run(v)?,
+                    None => with_f32(x, run)??,
+                }
+                (p, Some(wr), y)
             }
-            Ok(())
+            None => {
+                let r = batch;
+                // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
+                let mut y = if i == last { Vec::with_capacity(r * o) } else { pool.take(r * o) };
+                let mut gemm = |a: &[f32]| -> Result<()> {
+                    // Into the vector's spare capacity (the pooled ones are already long enough).
+                    with_f32(&l.weight, |w| gemm_into(y.as_mut_ptr(), r, o, k, Mat::rows(a, k), Mat::t(w, k)))?;
+                    if y.len() < r * o {
+                        // SAFETY: the gemm_into just above wrote all r * o values of y's buffer,
+                        // which has room for them (`Vec::with_capacity(r * o)`; pooled buffers are
+                        // already that long).
+                        #[allow(unsafe_code)]
+                        unsafe {
+                            set_len_written(&mut y, r * o)
+                        };
+                    }
+                    Ok(())
+                };
+                match &cur {
+                    Some(v) => gemm(v)?,
+                    None => with_f32(x, |v| gemm(v))??,
+                }
+                with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
+                (None, None, y)
+            }
         };
-        match (&rows_buf, &cur) {
-            (Some(p), _) => gemm(p, &mut y)?,
-            (None, Some(v)) => gemm(v, &mut y)?,
-            (None, None) => with_f32(x, |v| gemm(v, &mut y))??,
-        }
-        with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
         // The previous activation is this layer's input: keep it (dense) or recycle it.
         let prev = cur.replace(y);
         if keep {
@@ -263,19 +259,18 @@ pub(super) fn layer_backward(
     let r = g.len() / o.max(1);
     let dw = matmul_new(o, k, r, Mat::t(g, o), Mat::rows(rows, k));
     let dx = if need_dx {
-        let mut dp = pool.take(r * k);
-        match wrows {
-            Some(wr) => matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(wr, k)),
-            None => with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(w, k)))?,
-        }
-        Some(match l.geo {
-            Some(geo) => {
+        Some(match (l.geo, wrows) {
+            (Some(geo), Some(wr)) => {
                 let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
-                scatter_patches(&geo, batch, &dp, &mut dx);
-                pool.put(dp);
+                conv_input_grad(&geo, batch, g, wr, o, &mut dx);
                 dx
             }
-            None => dp,
+            (Some(_), None) => bail!("tape: conv layer without its patch-order weight"),
+            (None, _) => {
+                let mut dp = pool.take(r * k);
+                with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(w, k)))?;
+                dp
+            }
         })
     } else {
         None

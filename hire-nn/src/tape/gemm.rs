@@ -59,6 +59,20 @@ pub(super) fn matmul_new(m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) -
     v
 }
 
+/// `dst (m x n, row-major) = a (m x k) @ b (k x n)` as one GEMM call, never cut in halves: a
+/// block of a blocked convolution ([`super::conv`]), which cuts its own work.
+pub(super) fn matmul_block(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
+    assert!(dst.len() >= m * n, "tape: matmul output too small");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        dst[..m * n].fill(0.0);
+        return;
+    }
+    Out(dst.as_mut_ptr()).gemm(n, m, n, k, a, b);
+}
+
 /// GEMMs of at least this many multiply-adds are cut in two halves (`par::join`): about 0.1 ms
 /// of work, well above what handing half to another worker costs.
 const SPLIT_MACS: usize = 1 << 22;

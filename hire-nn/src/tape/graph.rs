@@ -13,7 +13,8 @@ use std::sync::Arc;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var, bail};
 
-use super::chain::{INFER_FLOATS, Layer, conv_weight_rows, floats_per_row, gather_patches, layer_backward};
+use super::chain::{INFER_FLOATS, Layer, conv_weight_rows, floats_per_row, layer_backward};
+use super::conv::conv_forward;
 use super::gemm::{Mat, act_backward, bias_act, gemm_into, set_len_written};
 use super::pool::{Pool, with_f32};
 
@@ -248,29 +249,31 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
                 let input = val(src)?;
                 match l.geo {
                     Some(g) => {
-                        let r = batch * g.ho * g.wo;
-                        let mut p = pool.take(r * k);
-                        gather_patches(&g, batch, input, &mut p);
+                        // Block by block (`conv`); the patches are kept whole for the backward.
+                        let mut p = keep.then(|| pool.take(batch * g.ho * g.wo * k));
                         let mut wr = pool.take(o * k);
                         with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
-                        gemm_into(y.as_mut_ptr(), r, o, k, Mat::rows(&p, k), Mat::t(&wr, k));
-                        saved.patches[i] = Some(p);
+                        y.resize(size, 0.0);
+                        with_f32(&l.bias, |b| conv_forward(&g, batch, input, &wr, b, l.act, p.as_deref_mut(), &mut y))?;
+                        saved.patches[i] = p;
                         saved.wrows[i] = Some(wr);
                     }
-                    None => with_f32(&l.weight, |w| {
-                        gemm_into(y.as_mut_ptr(), batch, o, k, Mat::rows(input, k), Mat::t(w, k))
-                    })?,
+                    None => {
+                        with_f32(&l.weight, |w| {
+                            gemm_into(y.as_mut_ptr(), batch, o, k, Mat::rows(input, k), Mat::t(w, k))
+                        })?;
+                        if y.len() < size {
+                            // SAFETY: the gemm_into just above wrote the layer's whole output, all
+                            // `size` values, into y's buffer (`Vec::with_capacity(size)`; pooled
+                            // buffers are already that long).
+                            #[allow(unsafe_code)]
+                            unsafe {
+                                set_len_written(&mut y, size)
+                            };
+                        }
+                        with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
+                    }
                 }
-                if y.len() < size {
-                    // SAFETY: the gemm_into just above wrote the layer's whole output, all `size`
-                    // values, into y's buffer (`Vec::with_capacity(size)`; pooled buffers are already
-                    // that long).
-                    #[allow(unsafe_code)]
-                    unsafe {
-                        set_len_written(&mut y, size)
-                    };
-                }
-                with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
             }
             Node::Relu { src } => {
                 y.clear();

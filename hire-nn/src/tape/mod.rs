@@ -19,8 +19,9 @@
 //! encoder ([`crate::Encoder::forward`]) is the oracle in the tests.
 //!
 //! The files (private modules): `chain` (plain stacks: forward, saved values, backward), `graph`
-//! (IMPALA), `activations` (the fused bias + activation loops), `gemm` (the GEMM calls and every
-//! `unsafe` of the tape), `pool` (reusable buffers).
+//! (IMPALA), `conv` (convolutions block by block, in cache), `activations` (the fused bias +
+//! activation loops), `gemm` (the GEMM calls and every `unsafe` of the tape), `pool` (reusable
+//! buffers).
 
 use std::sync::Arc;
 
@@ -29,6 +30,7 @@ use candle_core::{Result, Tensor, Var};
 
 mod activations;
 mod chain;
+mod conv;
 mod gemm;
 pub(crate) mod graph;
 mod pool;
