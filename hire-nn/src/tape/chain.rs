@@ -7,7 +7,7 @@ use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, bail};
 
 use super::activations::Act;
-use super::conv::{conv_forward, conv_input_grad};
+use super::conv::{conv_backward, conv_forward};
 use super::gemm::{Mat, act_backward, bias_act, gemm_into, matmul, matmul_new, set_len_written};
 use super::pool::{Pool, with_f32};
 use crate::im2col::Geometry;
@@ -63,7 +63,7 @@ fn conv_weight_unrows(rows: &[f32], o: usize, c: usize, k: usize) -> Vec<f32> {
 
 /// What one layer keeps for the backward pass.
 pub(super) struct Saved {
-    /// The layer's input rows when they are not the previous output (patches, or the network input).
+    /// The layer's input when it is not the previous output (the network input, for the first).
     pub(super) rows: Option<Vec<f32>>,
     /// Post-activation output (`None` for the last layer: it lives in the output Var).
     pub(super) out: Option<Vec<f32>>,
@@ -86,25 +86,20 @@ pub(super) fn forward(
     let last = layers.len() - 1;
     for (i, l) in layers.iter().enumerate() {
         let (o, k) = (l.out(), l.k());
-        // A conv's input rows are the patches of the current activation; a dense layer's are
-        // the activation itself.
         let (mut rows_buf, wrows, y) = match l.geo {
             Some(g) => {
-                // Gather, GEMM, bias and activation block by block (`conv`); the patches are
-                // kept whole only for the backward pass.
+                // Gather, GEMM, bias and activation block by block (`conv`): no patch matrix is
+                // kept, the backward gathers again from this layer's input.
                 let r = batch * g.ho * g.wo;
                 let mut wr = pool.take(o * k);
                 with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
-                let mut p = keep.then(|| pool.take(r * k));
                 let mut y = if i == last { vec![0f32; r * o] } else { pool.take(r * o) };
-                let mut run = |v: &[f32]| {
-                    with_f32(&l.bias, |b| conv_forward(&g, batch, v, &wr, b, l.act, p.as_deref_mut(), &mut y))
-                };
+                let mut run = |v: &[f32]| with_f32(&l.bias, |b| conv_forward(&g, batch, v, &wr, b, l.act, &mut y));
                 match &cur {
                     Some(v) => run(v)?,
                     None => with_f32(x, run)??,
                 }
-                (p, Some(wr), y)
+                (None, Some(wr), y)
             }
             None => {
                 let r = batch;
@@ -137,10 +132,14 @@ pub(super) fn forward(
         if keep {
             if let Some(s) = saved.last_mut() {
                 s.out = prev;
-            } else if l.geo.is_none() {
-                // A dense first layer reads the network input: copy it, the caller may drop x.
-                let mut v = pool.take(batch * k);
-                with_f32(x, |xs| v.copy_from_slice(&xs[..batch * k]))?;
+            } else {
+                // The first layer reads the network input: copy it, the caller may drop x.
+                let len = match l.geo {
+                    Some(g) => batch * g.h * g.w * g.c,
+                    None => batch * k,
+                };
+                let mut v = pool.take(len);
+                with_f32(x, |xs| v.copy_from_slice(&xs[..len]))?;
                 rows_buf = Some(v);
             }
             saved.push(Saved { rows: rows_buf, out: None, wrows });
@@ -214,7 +213,7 @@ impl ChainTape {
                 Some(y) => act_backward(&mut g, y, l.act, o),
                 None => with_f32(&self.out, |y| act_backward(&mut g, y, l.act, o))?,
             };
-            // This layer's input rows: its own (patches / network input) or the previous output.
+            // This layer's input: its own copy (the network input) or the previous output.
             let rows: &[f32] = match (&s.rows, i) {
                 (Some(p), _) => p,
                 (None, 0) => bail!("tape: first layer input missing"),
@@ -242,13 +241,14 @@ impl ChainTape {
 
 /// One layer's backward from `g`, the gradient of its output already through the activation
 /// (whose bias gradient `db` is): adds the weight and bias gradients to `grads` and, when
-/// `need_dx`, returns the gradient of the layer's input. `rows` are the layer's input rows
-/// (patches for a conv), `wrows` a conv's weight in patch-row order.
+/// `need_dx`, returns the gradient of the layer's input. `input` is the layer's input (NHWC
+/// images for a conv, rows for a dense layer), `wrows` a conv's weight in patch-row order.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn layer_backward(
     l: &Layer,
     g: &[f32],
     db: Vec<f32>,
-    rows: &[f32],
+    input: &[f32],
     wrows: Option<&[f32]>,
     batch: usize,
     need_dx: bool,
@@ -256,24 +256,24 @@ pub(super) fn layer_backward(
     grads: &mut GradStore,
 ) -> Result<Option<Vec<f32>>> {
     let (o, k) = (l.out(), l.k());
-    let r = g.len() / o.max(1);
-    let dw = matmul_new(o, k, r, Mat::t(g, o), Mat::rows(rows, k));
-    let dx = if need_dx {
-        Some(match (l.geo, wrows) {
-            (Some(geo), Some(wr)) => {
-                let mut dx = pool.take(batch * geo.h * geo.w * geo.c);
-                conv_input_grad(&geo, batch, g, wr, o, &mut dx);
-                dx
-            }
-            (Some(_), None) => bail!("tape: conv layer without its patch-order weight"),
-            (None, _) => {
+    let (dw, dx) = match (l.geo, wrows) {
+        (Some(geo), Some(wr)) => {
+            let mut dx = need_dx.then(|| pool.take(batch * geo.h * geo.w * geo.c));
+            (conv_backward(&geo, batch, input, g, wr, o, dx.as_deref_mut()), dx)
+        }
+        (Some(_), None) => bail!("tape: conv layer without its patch-order weight"),
+        (None, _) => {
+            let r = g.len() / o.max(1);
+            let dw = matmul_new(o, k, r, Mat::t(g, o), Mat::rows(input, k));
+            let dx = if need_dx {
                 let mut dp = pool.take(r * k);
                 with_f32(&l.weight, |w| matmul(&mut dp, r, k, o, Mat::rows(g, o), Mat::rows(w, k)))?;
-                dp
-            }
-        })
-    } else {
-        None
+                Some(dp)
+            } else {
+                None
+            };
+            (dw, dx)
+        }
     };
     let dw = match l.geo {
         Some(geo) => conv_weight_unrows(&dw, o, geo.c, geo.k),

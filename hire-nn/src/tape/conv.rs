@@ -1,28 +1,33 @@
 //! Convolutions as im2col + GEMM, done in blocks of output rows that stay in the L2 cache.
 //!
 //! ```text
-//! forward:      for each block B of output rows:   P_B = im2col_B(x);  y_B = act(P_B W^T + b)
-//! input grad:   for each block B:                  dP_B = G_B W;       dx += col2im_B(dP_B)
+//! forward:    for each block B of output rows:  P_B = im2col_B(x);  y_B = act(P_B W^T + b)
+//! backward:   for each block B:                 P_B = im2col_B(x);  dW += G_B^T P_B;
+//!                                               dP_B = G_B W;       dx += col2im_B(dP_B)
 //! ```
 //!
 //! Why: a frame's patch matrix is `k * k` times its input. Written whole and then multiplied, the
 //! patches of a 64-frame IMPALA micro-batch (37 MB at 32 x 32 x 16) make the GEMM wait on memory:
 //! 30 GFLOP/s against 85 for a block of a few hundred rows on the AVX2 machines of the speed
 //! notes. Block by block, the GEMM reads what the gather has just written, and the bias and
-//! activation run on outputs still in cache. Training still writes the whole patch matrix (the
-//! weight gradient `G^T P` reads it); inference writes none, only a block of scratch.
+//! activation run on outputs still in cache. No pass writes the whole patch matrix: the backward
+//! gathers each block again from the layer's input (`k * k` times smaller), which also keeps
+//! training memory near that of the activations.
 //!
-//! Blocking changes no bit. Each output value is one dot product in the same order however many
+//! The outputs and the input gradient are the bits of the one-shot passes. Each output value is one dot product in the same order however many
 //! rows the GEMM call has, as long as every block takes gemm's general kernels, as the whole
 //! product does: gemm switches to other kernels (another order of additions) for products of at
 //! most 16 x 16 values, and for depths above 512 at most 64 x 64, which no block of at least
 //! [`MIN_BLOCK`] rows is. The col2im sums add the same terms in the same order (rows in order,
-//! block after block). The tests compare both passes with the one-shot versions bit for bit.
+//! block after block). The weight gradient is a sum over blocks, then over the two halves of a
+//! large batch, in an order fixed by the shapes: it differs from one GEMM over all rows (which
+//! blocks the sum its own way, by cache size) by rounding only, and is the same on any number of
+//! workers. The tests compare all three with the one-shot versions.
 
 use std::ops::Range;
 
 use super::activations::Act;
-use super::gemm::{Mat, bias_act, matmul_block};
+use super::gemm::{Mat, bias_act, matmul_block, matmul_block_add};
 use crate::im2col::Geometry;
 
 /// About 256 KiB of f32 per block (its patches and its outputs): half the L2 of one core of the
@@ -59,79 +64,89 @@ fn longest_block(rows: usize, b: usize) -> usize {
 
 /// `y = act(P W^T + b)` for `batch` NHWC images `x`, with `P` the bias-free im2col rows of `x`
 /// and `wr` the weight `(O, k * k * C)` in patch-row order; `y` has `batch * Ho * Wo * O` values.
-/// With `patches` (room for every patch row) the patches are kept there for the backward pass.
 ///
 /// A large batch goes in two halves of images ([`crate::par::join`]), each block by block.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn conv_forward(
-    g: &Geometry,
-    batch: usize,
-    x: &[f32],
-    wr: &[f32],
-    bias: &[f32],
-    act: Act,
-    patches: Option<&mut [f32]>,
-    y: &mut [f32],
-) {
+pub(super) fn conv_forward(g: &Geometry, batch: usize, x: &[f32], wr: &[f32], bias: &[f32], act: Act, y: &mut [f32]) {
     let (k, o, per) = (g.k * g.k * g.c, bias.len(), g.ho * g.wo);
     if let Some(b1) = halves(g, batch, k) {
         let (x1, x2) = x.split_at(b1 * g.h * g.w * g.c);
         let (y1, y2) = y.split_at_mut(b1 * per * o);
-        let (p1, p2) = match patches {
-            Some(p) => {
-                let (a, b) = p.split_at_mut(b1 * per * k);
-                (Some(a), Some(b))
-            }
-            None => (None, None),
-        };
-        let x2_images = batch - b1;
+        let rest = batch - b1;
         crate::par::join(
-            || conv_forward(g, b1, x1, wr, bias, act, p1, y1),
-            || conv_forward(g, x2_images, x2, wr, bias, act, p2, y2),
+            || conv_forward(g, b1, x1, wr, bias, act, y1),
+            || conv_forward(g, rest, x2, wr, bias, act, y2),
         );
         return;
     }
     let rows = batch * per;
     let b = block_rows(k, o);
-    let mut scratch = match patches {
-        Some(_) => Vec::new(),
-        None => vec![0f32; longest_block(rows, b) * k],
-    };
-    let mut patches = patches;
+    let mut p = vec![0f32; longest_block(rows, b) * k];
     for blk in blocks(rows, b) {
         let n = blk.len();
-        let p: &mut [f32] = match patches.as_deref_mut() {
-            Some(all) => &mut all[blk.start * k..blk.end * k],
-            None => &mut scratch[..n * k],
-        };
-        g.gather_rows(blk.clone(), k, x, p);
+        g.gather_rows(blk.clone(), k, x, &mut p[..n * k]);
         let out = &mut y[blk.start * o..blk.end * o];
-        matmul_block(out, n, o, k, Mat::rows(p, k), Mat::t(wr, k));
+        matmul_block(out, n, o, k, Mat::rows(&p[..n * k], k), Mat::t(wr, k));
         bias_act(out, bias, act);
     }
 }
 
-/// The input gradient of a convolution: `dx = col2im(G W)` for the output gradient `gy`
-/// (`batch * Ho * Wo` rows of `O`) and the weight `wr` `(O, k * k * C)` in patch-row order; `dx`
-/// (`batch` NHWC images) is overwritten. Halves of images and blocks as [`conv_forward`].
-pub(super) fn conv_input_grad(g: &Geometry, batch: usize, gy: &[f32], wr: &[f32], o: usize, dx: &mut [f32]) {
+/// The backward pass of a convolution from its input `x` (`batch` NHWC images), the gradient
+/// `gy` of its output (`batch * Ho * Wo` rows of `O`, already through the activation) and its
+/// weight `wr` `(O, k * k * C)` in patch-row order: returns the weight gradient `G^T P` in
+/// patch-row order and, when `dx` is given, overwrites it with the input gradient `col2im(G W)`.
+/// Halves of images and blocks as [`conv_forward`]; the halves' weight gradients are added.
+pub(super) fn conv_backward(
+    g: &Geometry,
+    batch: usize,
+    x: &[f32],
+    gy: &[f32],
+    wr: &[f32],
+    o: usize,
+    dx: Option<&mut [f32]>,
+) -> Vec<f32> {
     let (k, per) = (g.k * g.k * g.c, g.ho * g.wo);
     if let Some(b1) = halves(g, batch, k) {
+        let xs = b1 * g.h * g.w * g.c;
+        let (x1, x2) = x.split_at(xs);
         let (g1, g2) = gy.split_at(b1 * per * o);
-        let (d1, d2) = dx.split_at_mut(b1 * g.h * g.w * g.c);
+        let (d1, d2) = match dx {
+            Some(d) => {
+                let (a, b) = d.split_at_mut(xs);
+                (Some(a), Some(b))
+            }
+            None => (None, None),
+        };
         let rest = batch - b1;
-        crate::par::join(|| conv_input_grad(g, b1, g1, wr, o, d1), || conv_input_grad(g, rest, g2, wr, o, d2));
-        return;
+        let (mut dw, mut dw2) = (Vec::new(), Vec::new());
+        crate::par::join(
+            || dw = conv_backward(g, b1, x1, g1, wr, o, d1),
+            || dw2 = conv_backward(g, rest, x2, g2, wr, o, d2),
+        );
+        dw.iter_mut().zip(&dw2).for_each(|(a, b)| *a += b);
+        return dw;
     }
-    dx.fill(0.0);
+    let mut dx = dx;
+    if let Some(d) = dx.as_deref_mut() {
+        d.fill(0.0);
+    }
     let rows = batch * per;
     let b = block_rows(k, o);
-    let mut dp = vec![0f32; longest_block(rows, b) * k];
+    let longest = longest_block(rows, b);
+    let mut dw = vec![0f32; o * k];
+    let mut p = vec![0f32; longest * k];
+    let mut dp = if dx.is_some() { vec![0f32; longest * k] } else { Vec::new() };
     for blk in blocks(rows, b) {
         let n = blk.len();
-        matmul_block(&mut dp[..n * k], n, k, o, Mat::rows(&gy[blk.start * o..blk.end * o], o), Mat::rows(wr, k));
-        g.scatter_rows(blk, k, &dp[..n * k], dx);
+        let gb = &gy[blk.start * o..blk.end * o];
+        g.gather_rows(blk.clone(), k, x, &mut p[..n * k]);
+        // dW (O x K) += G_B^T (O x n) P_B (n x K).
+        matmul_block_add(&mut dw, o, k, n, Mat::t(gb, o), Mat::rows(&p[..n * k], k));
+        if let Some(d) = dx.as_deref_mut() {
+            matmul_block(&mut dp[..n * k], n, k, o, Mat::rows(gb, o), Mat::rows(wr, k));
+            g.scatter_rows(blk, k, &dp[..n * k], d);
+        }
     }
+    dw
 }
 
 #[cfg(test)]
@@ -180,9 +195,9 @@ mod tests {
     }
 
     /// The clear versions: the whole patch matrix, one GEMM call (cut as usual), one bias and
-    /// activation pass; one GEMM for `G W`, one scatter over every row.
+    /// activation pass; one GEMM for `G W`, one scatter over every row; one GEMM for `G^T P`.
     #[test]
-    fn blocked_convolutions_equal_the_one_shot_passes_bit_for_bit() {
+    fn blocked_convolutions_equal_the_one_shot_passes() {
         let two = crate::par::Workers::new(2).unwrap();
         for (ci, &(g, o, batch)) in cases().iter().enumerate() {
             let (k, rows) = (g.k * g.k * g.c, batch * g.ho * g.wo);
@@ -190,26 +205,39 @@ mod tests {
             let wr = values(o * k, ci as u64 + 100);
             let bias = values(o, ci as u64 + 200);
             let gy = values(rows * o, ci as u64 + 300);
-            let mut p_ref = vec![0f32; rows * k];
-            g.gather(batch, k, &x, &mut p_ref);
+            let mut p = vec![0f32; rows * k];
+            g.gather(batch, k, &x, &mut p);
             let mut y_ref = vec![0f32; rows * o];
-            matmul(&mut y_ref, rows, o, k, Mat::rows(&p_ref, k), Mat::t(&wr, k));
+            matmul(&mut y_ref, rows, o, k, Mat::rows(&p, k), Mat::t(&wr, k));
             bias_act(&mut y_ref, &bias, Act::Relu);
             let mut dp = vec![0f32; rows * k];
             matmul(&mut dp, rows, k, o, Mat::rows(&gy, o), Mat::rows(&wr, k));
             let mut dx_ref = vec![0f32; x.len()];
             g.scatter_add(batch, k, &dp, &mut dx_ref);
+            let mut dw_ref = vec![0f32; o * k];
+            matmul(&mut dw_ref, o, k, rows, Mat::t(&gy, o), Mat::rows(&p, k));
+            // The weight gradient by the definition in f64, and the sum of its terms' sizes.
+            let (mut exact, mut size) = (vec![0f64; o * k], vec![0f64; o * k]);
+            for r in 0..rows {
+                for (oi, &gv) in gy[r * o..(r + 1) * o].iter().enumerate() {
+                    for (j, &pv) in p[r * k..(r + 1) * k].iter().enumerate() {
+                        exact[oi * k + j] += gv as f64 * pv as f64;
+                        size[oi * k + j] += (gv as f64 * pv as f64).abs();
+                    }
+                }
+            }
             if ci == 1 {
                 assert!(rows > 3 * block_rows(k, o) && rows % block_rows(k, o) != 0, "a case with a short tail");
             }
+            let mut dw_one: Option<Vec<f32>> = None;
             for on_two in [false, true] {
-                let (mut y, mut y_nokeep, mut p) =
-                    (vec![f32::NAN; rows * o], vec![f32::NAN; rows * o], vec![f32::NAN; rows * k]);
-                let mut dx = vec![f32::NAN; x.len()];
+                let (mut y, mut dx) = (vec![f32::NAN; rows * o], vec![f32::NAN; x.len()]);
+                let mut dw = Vec::new();
+                let mut dw_only = Vec::new();
                 let mut work = || {
-                    conv_forward(&g, batch, &x, &wr, &bias, Act::Relu, Some(&mut p), &mut y);
-                    conv_forward(&g, batch, &x, &wr, &bias, Act::Relu, None, &mut y_nokeep);
-                    conv_input_grad(&g, batch, &gy, &wr, o, &mut dx);
+                    conv_forward(&g, batch, &x, &wr, &bias, Act::Relu, &mut y);
+                    dw = conv_backward(&g, batch, &x, &gy, &wr, o, Some(&mut dx));
+                    dw_only = conv_backward(&g, batch, &x, &gy, &wr, o, None);
                 };
                 if on_two {
                     two.run(work)
@@ -217,10 +245,18 @@ mod tests {
                     work()
                 }
                 let what = format!("case {ci} ({g:?}, O {o}, batch {batch}), two workers: {on_two}");
-                assert_eq!(bits(&p), bits(&p_ref), "patches, {what}");
                 assert_eq!(bits(&y), bits(&y_ref), "outputs, {what}");
-                assert_eq!(bits(&y_nokeep), bits(&y_ref), "outputs without patches kept, {what}");
                 assert_eq!(bits(&dx), bits(&dx_ref), "input gradient, {what}");
+                assert_eq!(bits(&dw_only), bits(&dw), "weight gradient without the input's, {what}");
+                for (i, (&b, &one)) in dw.iter().zip(&dw_ref).enumerate() {
+                    let tol = 1e-5 * size[i] + 1e-6;
+                    assert!((b as f64 - exact[i]).abs() <= tol, "dW[{i}] {b} vs exact {}, {what}", exact[i]);
+                    assert!((one as f64 - exact[i]).abs() <= tol, "one-shot dW[{i}] {one} vs exact {}", exact[i]);
+                }
+                match &dw_one {
+                    None => dw_one = Some(dw),
+                    Some(d) => assert_eq!(bits(&dw), bits(d), "weight gradient on one worker and on two, {what}"),
+                }
             }
         }
     }

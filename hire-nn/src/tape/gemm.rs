@@ -73,6 +73,16 @@ pub(super) fn matmul_block(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat
     Out(dst.as_mut_ptr()).gemm(n, m, n, k, a, b);
 }
 
+/// `dst (m x n, row-major) += a (m x k) @ b (k x n)` as one GEMM call, never cut: a block's
+/// share of a sum over blocks (a convolution's weight gradient, [`super::conv`]).
+pub(super) fn matmul_block_add(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
+    assert!(dst.len() >= m * n, "tape: matmul output too small");
+    if m == 0 || n == 0 || k == 0 {
+        return;
+    }
+    Out(dst.as_mut_ptr()).gemm_add(n, m, n, k, a, b, true);
+}
+
 /// GEMMs of at least this many multiply-adds are cut in two halves (`par::join`): about 0.1 ms
 /// of work, well above what handing half to another worker costs.
 const SPLIT_MACS: usize = 1 << 22;
@@ -141,14 +151,19 @@ impl Out {
     }
 
     /// `m x n` block of the output (row stride `rs`) `= a (m x k) @ b (k x n)`.
-    // The unsafe call: gemm takes raw strided pointers (operand bounds are checked first).
-    #[allow(unsafe_code)]
     fn gemm(self, rs: usize, m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>) {
+        self.gemm_add(rs, m, n, k, a, b, false)
+    }
+
+    /// As [`gemm`](Self::gemm), adding the product to what the block holds when `add`.
+    // The unsafe call: gemm takes raw strided pointers (operand bounds are checked first).
+    #[allow(unsafe_code, clippy::too_many_arguments)]
+    fn gemm_add(self, rs: usize, m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>, add: bool) {
         assert!(a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
         // SAFETY: every index gemm reads is inside the operand slices (checked above); it writes
         // the m x n block at self.0 with row stride rs, inside the caller's output (`gemm_into`
-        // cuts its m x n output, for which the caller provides room, into such blocks) and, with
-        // read_dst false, reads none of it.
+        // cuts its m x n output, for which the caller provides room, into such blocks) and reads
+        // it only with read_dst (`add`: the caller's initialised block).
         unsafe {
             gemm::gemm(
                 m,
@@ -157,14 +172,14 @@ impl Out {
                 self.0,
                 1,
                 rs as isize,
-                false,
+                add,
                 a.data.as_ptr(),
                 a.cs as isize,
                 a.rs as isize,
                 b.data.as_ptr(),
                 b.cs as isize,
                 b.rs as isize,
-                0.0,
+                if add { 1.0 } else { 0.0 },
                 1.0,
                 false,
                 false,

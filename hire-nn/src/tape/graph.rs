@@ -91,11 +91,10 @@ impl Graph {
     }
 }
 
-/// What the forward pass keeps: every node's value, the patches and weight rows of conv layers,
-/// and the pooling winners.
+/// What the forward pass keeps: every node's value, the weight rows of conv layers, and the
+/// pooling winners.
 struct Saved {
     values: Vec<Option<Vec<f32>>>,
-    patches: Vec<Option<Vec<f32>>>,
     wrows: Vec<Option<Vec<f32>>>,
     argmax: Vec<Option<Vec<u32>>>,
 }
@@ -217,8 +216,7 @@ fn add_into(pool: &Pool, slot: &mut Option<Vec<f32>>, g: Vec<f32>) {
 
 fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> Result<(Vec<f32>, Saved)> {
     let n = graph.nodes.len();
-    let mut saved =
-        Saved { values: vec![None; n], patches: vec![None; n], wrows: vec![None; n], argmax: vec![None; n] };
+    let mut saved = Saved { values: vec![None; n], wrows: vec![None; n], argmax: vec![None; n] };
     let mut xv = pool.take(batch * graph.sizes[0]);
     with_f32(x, |v| xv.copy_from_slice(&v[..batch * graph.sizes[0]]))?;
     saved.values[0] = Some(xv);
@@ -249,13 +247,11 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
                 let input = val(src)?;
                 match l.geo {
                     Some(g) => {
-                        // Block by block (`conv`); the patches are kept whole for the backward.
-                        let mut p = keep.then(|| pool.take(batch * g.ho * g.wo * k));
+                        // Block by block (`conv`); the backward gathers again from the input.
                         let mut wr = pool.take(o * k);
                         with_f32(&l.weight, |w| conv_weight_rows(w, o, g.c, g.k, &mut wr))?;
                         y.resize(size, 0.0);
-                        with_f32(&l.bias, |b| conv_forward(&g, batch, input, &wr, b, l.act, p.as_deref_mut(), &mut y))?;
-                        saved.patches[i] = p;
+                        with_f32(&l.bias, |b| conv_forward(&g, batch, input, &wr, b, l.act, &mut y))?;
                         saved.wrows[i] = Some(wr);
                     }
                     None => {
@@ -302,7 +298,7 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
                     saved.values[j].take().into_iter().for_each(|v| pool.put(v));
                 }
             }
-            saved.patches[i].take().into_iter().chain(saved.wrows[i].take()).for_each(|v| pool.put(v));
+            saved.wrows[i].take().into_iter().for_each(|v| pool.put(v));
         }
     }
     let out = saved.values[n - 1].take().unwrap_or_default();
@@ -340,7 +336,7 @@ pub(crate) fn infer(graph: &Graph, pool: &Arc<Pool>, x: &Tensor) -> Result<Tenso
 }
 
 fn recycle(pool: &Pool, s: Saved) {
-    for v in s.values.into_iter().chain(s.patches).chain(s.wrows).flatten() {
+    for v in s.values.into_iter().chain(s.wrows).flatten() {
         pool.put(v);
     }
 }
@@ -391,12 +387,8 @@ impl GraphTape {
                 Node::Layer { layer, src } => {
                     let l = &graph.layers[layer];
                     let db = act_backward(&mut g, value(i)?, l.act, l.out());
-                    let rows: &[f32] = match &self.saved.patches[i] {
-                        Some(p) => p,
-                        None => value(src)?,
-                    };
                     let wrows = self.saved.wrows[i].as_deref();
-                    if let Some(dx) = layer_backward(l, &g, db, rows, wrows, batch, src > 0, pool, grads)? {
+                    if let Some(dx) = layer_backward(l, &g, db, value(src)?, wrows, batch, src > 0, pool, grads)? {
                         add_into(pool, &mut g_of[src], dx);
                     }
                     pool.put(g);
