@@ -31,6 +31,20 @@ impl RunningMeanStd {
 
     /// Merge a batch of `rows` samples laid out row-major (`data.len() == rows * dim`).
     pub fn update(&mut self, data: &[f32]) {
+        self.update_with(data, |x| x as f64)
+    }
+
+    /// [`update`](Self::update) for observations as stored (bytes or f32), read in place: a
+    /// Procgen rollout is 0.2 GB of bytes and would be 0.8 GB as an f32 copy. A byte is exact in
+    /// f32 and in f64, so this gives the bits of `update` on the f32 copy.
+    pub fn update_obs(&mut self, obs: crate::ObsRef<'_>) {
+        match obs {
+            crate::ObsRef::U8(v) => self.update_with(v, |x| x as f64),
+            crate::ObsRef::F32(v) => self.update(v),
+        }
+    }
+
+    fn update_with<T: Copy>(&mut self, data: &[T], f: impl Fn(T) -> f64) {
         let dim = self.dim();
         if dim == 0 || data.is_empty() {
             return;
@@ -39,14 +53,14 @@ impl RunningMeanStd {
         let mut bmean = vec![0.0f64; dim];
         for r in data.chunks_exact(dim) {
             for (m, &x) in bmean.iter_mut().zip(r) {
-                *m += x as f64;
+                *m += f(x);
             }
         }
         bmean.iter_mut().for_each(|m| *m /= rows as f64);
         let mut bvar = vec![0.0f64; dim];
         for r in data.chunks_exact(dim) {
             for ((v, &x), &m) in bvar.iter_mut().zip(r).zip(&bmean) {
-                *v += (x as f64 - m).powi(2);
+                *v += (f(x) - m).powi(2);
             }
         }
         // torch.var's default is unbiased; a single row has no spread to estimate (torch gives NaN,
@@ -156,6 +170,25 @@ mod tests {
         let m = data.iter().sum::<f64>() / n;
         let v = data.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
         (m, v)
+    }
+
+    /// Bytes read in place give the statistics of their f32 copy, bit for bit.
+    #[test]
+    fn byte_observations_in_place_match_their_f32_copy() {
+        let bytes: Vec<u8> = (0..7 * 48u32).map(|i| (i * 37 % 251) as u8).collect();
+        let copy: Vec<f32> = bytes.iter().map(|&b| b as f32).collect();
+        let (mut a, mut b) = (RunningMeanStd::new(48), RunningMeanStd::new(48));
+        for _ in 0..3 {
+            a.update_obs(crate::ObsRef::U8(&bytes));
+            b.update(&copy);
+        }
+        assert_eq!(a, b);
+        assert!(a.mean.iter().any(|&m| m != 0.0));
+        let mut c = RunningMeanStd::new(48);
+        c.update_obs(crate::ObsRef::F32(&copy));
+        let mut d = RunningMeanStd::new(48);
+        d.update(&copy);
+        assert_eq!(c, d);
     }
 
     #[test]

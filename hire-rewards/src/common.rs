@@ -53,7 +53,7 @@ impl ObsNormalizer {
     /// Merge a batch of observations into the running statistics (no-op for `none`).
     pub fn update(&mut self, obs: ObsRef<'_>) {
         if self.is_rms() && !obs.is_empty() {
-            self.rms.update(&obs.to_f32_vec());
+            self.rms.update_obs(obs);
         }
     }
 
