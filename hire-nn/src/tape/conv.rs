@@ -153,18 +153,7 @@ pub(super) fn conv_backward(
 mod tests {
     use super::*;
     use crate::tape::gemm::matmul;
-
-    fn values(len: usize, seed: u64) -> Vec<f32> {
-        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        (0..len)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s % 20_001) as f32 / 10_000.0 - 1.0
-            })
-            .collect()
-    }
+    use crate::tape::gemm::tests::values;
 
     fn bits(v: &[f32]) -> Vec<u32> {
         v.iter().map(|f| f.to_bits()).collect()
@@ -201,10 +190,10 @@ mod tests {
         let two = crate::par::Workers::new(2).unwrap();
         for (ci, &(g, o, batch)) in cases().iter().enumerate() {
             let (k, rows) = (g.k * g.k * g.c, batch * g.ho * g.wo);
-            let x = values(batch * g.h * g.w * g.c, ci as u64 + 1);
-            let wr = values(o * k, ci as u64 + 100);
-            let bias = values(o, ci as u64 + 200);
-            let gy = values(rows * o, ci as u64 + 300);
+            let x = values(batch * g.h * g.w * g.c, ci as u32 + 1);
+            let wr = values(o * k, ci as u32 + 100);
+            let bias = values(o, ci as u32 + 200);
+            let gy = values(rows * o, ci as u32 + 300);
             let mut p = vec![0f32; rows * k];
             g.gather(batch, k, &x, &mut p);
             let mut y_ref = vec![0f32; rows * o];

@@ -269,10 +269,11 @@ fn act_backward_avx2(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    fn values(len: usize, seed: u32) -> Vec<f32> {
+    /// `len` test values in [-1, 1] from a xorshift stream (shared with `conv`'s tests).
+    pub(in crate::tape) fn values(len: usize, seed: u32) -> Vec<f32> {
         let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
         (0..len)
             .map(|_| {
