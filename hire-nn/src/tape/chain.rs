@@ -243,7 +243,6 @@ impl ChainTape {
 /// (whose bias gradient `db` is): adds the weight and bias gradients to `grads` and, when
 /// `need_dx`, returns the gradient of the layer's input. `input` is the layer's input (NHWC
 /// images for a conv, rows for a dense layer), `wrows` a conv's weight in patch-row order.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn layer_backward(
     l: &Layer,
     g: &[f32],

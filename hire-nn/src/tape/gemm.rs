@@ -157,7 +157,7 @@ impl Out {
 
     /// As [`gemm`](Self::gemm), adding the product to what the block holds when `add`.
     // The unsafe call: gemm takes raw strided pointers (operand bounds are checked first).
-    #[allow(unsafe_code, clippy::too_many_arguments)]
+    #[allow(unsafe_code)]
     fn gemm_add(self, rs: usize, m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>, add: bool) {
         assert!(a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
         // SAFETY: every index gemm reads is inside the operand slices (checked above); it writes

@@ -112,7 +112,6 @@ fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32]
 
 /// [`max_pool`] of images whose first value is input index `base` (the winners are input indices
 /// of the whole batch).
-#[allow(clippy::too_many_arguments)]
 fn max_pool_from(
     x: &[f32],
     base: usize,
