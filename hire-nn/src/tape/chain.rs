@@ -102,28 +102,12 @@ pub(super) fn forward(
                 (None, Some(wr), y)
             }
             None => {
-                let r = batch;
                 // The last layer's output becomes the caller's tensor: a plain allocation, not pooled.
-                let mut y = if i == last { Vec::with_capacity(r * o) } else { pool.take(r * o) };
-                let mut gemm = |a: &[f32]| -> Result<()> {
-                    // Into the vector's spare capacity (the pooled ones are already long enough).
-                    with_f32(&l.weight, |w| gemm_into(y.as_mut_ptr(), r, o, k, Mat::rows(a, k), Mat::t(w, k)))?;
-                    if y.len() < r * o {
-                        // SAFETY: the gemm_into just above wrote all r * o values of y's buffer,
-                        // which has room for them (`Vec::with_capacity(r * o)`; pooled buffers are
-                        // already that long).
-                        #[allow(unsafe_code)]
-                        unsafe {
-                            set_len_written(&mut y, r * o)
-                        };
-                    }
-                    Ok(())
-                };
+                let mut y = if i == last { Vec::with_capacity(batch * o) } else { pool.take(batch * o) };
                 match &cur {
-                    Some(v) => gemm(v)?,
-                    None => with_f32(x, |v| gemm(v))??,
+                    Some(v) => dense_forward(l, v, batch, &mut y)?,
+                    None => with_f32(x, |v| dense_forward(l, v, batch, &mut y))??,
                 }
-                with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
                 (None, None, y)
             }
         };
@@ -148,6 +132,24 @@ pub(super) fn forward(
         }
     }
     Ok((cur.unwrap_or_default(), saved))
+}
+
+/// `y = act(x W^T + b)` for `rows` input rows `x` of a dense layer, written into `y`'s buffer
+/// (room for `rows * O` values: pooled buffers are that long, a fresh output has the capacity).
+pub(super) fn dense_forward(l: &Layer, x: &[f32], rows: usize, y: &mut Vec<f32>) -> Result<()> {
+    let (o, k) = (l.out(), l.k());
+    let n = rows * o;
+    assert!(y.capacity() >= n, "tape: dense output buffer too small");
+    with_f32(&l.weight, |w| gemm_into(y.as_mut_ptr(), rows, o, k, Mat::rows(x, k), Mat::t(w, k)))?;
+    if y.len() < n {
+        // SAFETY: the gemm_into just above wrote all n values of y's buffer, which has room for
+        // them (checked above).
+        #[allow(unsafe_code)]
+        unsafe {
+            set_len_written(y, n)
+        };
+    }
+    with_f32(&l.bias, |b| bias_act(y, b, l.act))
 }
 
 /// Check `x` against the first layer and return the batch size.

@@ -2,7 +2,8 @@
 //! crate's raw strided pointers (operand bounds checked first), writing into a vector's spare
 //! capacity, and the AVX-512 entry points of the activation loops of [`super::activations`]
 //! (taken only after runtime detection). The one exception: the callers of [`set_len_written`]
-//! (here, `chain.rs` and `graph.rs`) vouch for its precondition, each in a local `unsafe` block.
+//! (here, and `chain.rs`'s `dense_forward`) vouch for its precondition, each in a local `unsafe`
+//! block.
 
 use super::activations::{Act, act_backward_plain, bias_act_plain};
 

@@ -13,9 +13,9 @@ use std::sync::Arc;
 use candle_core::backprop::GradStore;
 use candle_core::{Result, Tensor, Var, bail};
 
-use super::chain::{INFER_FLOATS, Layer, conv_weight_rows, floats_per_row, layer_backward};
+use super::chain::{INFER_FLOATS, Layer, conv_weight_rows, dense_forward, floats_per_row, layer_backward};
 use super::conv::conv_forward;
-use super::gemm::{Mat, act_backward, bias_act, gemm_into, set_len_written};
+use super::gemm::act_backward;
 use super::pool::{Pool, with_f32};
 
 /// One node; `src`, `a`, `b` index earlier nodes (node 0 is the input).
@@ -253,21 +253,7 @@ fn forward(graph: &Graph, pool: &Pool, x: &Tensor, batch: usize, keep: bool) -> 
                         with_f32(&l.bias, |b| conv_forward(&g, batch, input, &wr, b, l.act, &mut y))?;
                         saved.wrows[i] = Some(wr);
                     }
-                    None => {
-                        with_f32(&l.weight, |w| {
-                            gemm_into(y.as_mut_ptr(), batch, o, k, Mat::rows(input, k), Mat::t(w, k))
-                        })?;
-                        if y.len() < size {
-                            // SAFETY: the gemm_into just above wrote the layer's whole output, all
-                            // `size` values, into y's buffer (`Vec::with_capacity(size)`; pooled
-                            // buffers are already that long).
-                            #[allow(unsafe_code)]
-                            unsafe {
-                                set_len_written(&mut y, size)
-                            };
-                        }
-                        with_f32(&l.bias, |b| bias_act(&mut y, b, l.act))?;
-                    }
+                    None => dense_forward(l, input, batch, &mut y)?,
                 }
             }
             Node::Relu { src } => {
