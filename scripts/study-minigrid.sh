@@ -47,20 +47,7 @@ start=$(date +%s)
 # shellcheck disable=SC2086 # EXTRA is a list of words on purpose
 "$HIRE" sweep --specs "$SPECS" --envs "$ENVS" --seeds "$SEEDS" --steps "$STEPS" \
     --jobs "$JOBS" --threads 1 --out "$OUT" -- --num-envs "$NUM_ENVS" "${nets[@]}" $EXTRA
-# Checkpoints are for resuming interrupted runs; the study keeps only the small files.
-find "$OUT" -type d -name checkpoints -prune -exec rm -rf {} +
-# ...and every EVERY-th line of each metrics.jsonl (updates 0, EVERY, 2 EVERY, ... and the last):
-# the curves read at most 100 steps, and a 1M-step run logs ~1,000 updates. Idempotent, so a
-# study continued later thins only what is new. The CSV copy of the metrics and the TensorBoard
-# event files (the same numbers again) are dropped.
-find "$OUT" \( -name metrics.csv -o -name 'events.out.tfevents.*' \) -delete
-find "$OUT" -name metrics.jsonl -print0 | while IFS= read -r -d '' f; do
-    awk -v every="$EVERY" '{ line[NR] = $0 } END {
-        for (i = 1; i <= NR; i++) {
-            u = -1
-            if (match(line[i], /"update":[0-9]+/)) u = substr(line[i], RSTART + 9, RLENGTH - 9) + 0
-            if (u % every == 0 || i == NR) print line[i]
-        } }' "$f" > "$f.thin" && mv "$f.thin" "$f"
-done
+# Keep only the small files: summary.json, config.toml and every EVERY-th metrics line.
+scripts/thin-runs.sh "$OUT" "$EVERY"
 "$HIRE" report "$OUT" --out "${OUT%/runs}/report"
 echo "study step done in $(( $(date +%s) - start )) s: envs $ENVS, seeds $SEEDS, $STEPS steps"
