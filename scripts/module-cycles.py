@@ -33,7 +33,7 @@ def code_of(path):
     i = 0
     while i < len(lines):
         l = lines[i]
-        if re.match(r'#\[cfg\((all\()?test\b', l.strip()) and i + 1 < len(lines) and re.match(r'\s*(pub(\(crate\))? )?mod \w+ \{', lines[i + 1]):
+        if re.match(r'#\[cfg\((all\()?test\b', l.strip()) and i + 1 < len(lines) and re.match(r"\s*(pub(\((crate|super)\))? )?mod \w+ \{", lines[i + 1]):
             break  # test module: to the end of the file
         l = re.sub(r'//.*', '', l)
         l = re.sub(r'"(\\.|[^"\\])*"', '""', l)

@@ -3,8 +3,8 @@
 The peer (the authors' PyTorch library, RLeXplore / rllte, in a CleanRL-style loop; the script
 `peer_ppo_minigrid.py` is kept outside this repository) uses the library's 'espeholt' encoder for
 the policy and every module. The networks the authors ran on MiniGrid, and hire's default there,
-are the MiniGrid encoder: conv 2x2 16 -> 32 -> 64 (ReLU), flatten, Linear 512, ReLU (README,
-"Speed"). This wrapper swaps that encoder in, for the policy and for every module (latent 512),
+are the MiniGrid encoder: conv 2x2 16 -> 32 -> 64 (ReLU), flatten, Linear 512, ReLU (docs/speed.md,
+"Against the peer, on the authors' MiniGrid networks"). This wrapper swaps that encoder in, for the policy and for every module (latent 512),
 and then runs the peer script unchanged:
 
     python scripts/peer-minigrid-encoder.py PEER_SCRIPT [peer args...]

@@ -19,8 +19,8 @@ use hire_core::spec::{Spec, paper_rewards};
 use hire_core::{RunRequest, registry};
 use hire_ppo::{Timing, Trainer};
 
-use crate::cmd_run::{build, resolve_request};
 use crate::failure::Failure;
+use crate::run_config::resolve_request;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -83,7 +83,7 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
     let (num_envs, steps_per_row) = budget(&a)?;
     let network = a.network.clone().unwrap_or_else(|| if a.peer { "espeholt" } else { "auto" }.to_string());
     // The peer's modules are at latent 128 on its espeholt nets; the authors' MiniGrid runs put
-    // every module at 512 (reference: the README's "Speed" section).
+    // every module at 512 (docs/speed.md, "Against the peer").
     let module_latent = if network == "espeholt" { 128 } else { 512 };
     say!(
         "hire bench: {} on {}, {} steps per row, {} envs, network {network}, {} workers, GEMM threads {}",
@@ -132,7 +132,7 @@ pub fn run(a: BenchArgs, stop: Arc<AtomicBool>) -> Result<(), Failure> {
             ..RunRequest::new(spec.to_string(), a.env.clone(), a.seed)
         };
         let rc = resolve_request(&req)?;
-        let (env, hook) = build(&rc, rc.ppo.num_envs)?;
+        let (env, hook) = rc.build(rc.ppo.num_envs)?;
         let mut trainer = Trainer::new(rc.ppo.clone(), env, Box::new(hook))?;
         let mut t = Timing::default();
         let mut steps = 0u64;

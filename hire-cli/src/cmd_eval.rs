@@ -7,8 +7,8 @@ use hire_core::{EnvOptions, registry};
 use hire_envs::render::{GifWriter, RgbImage};
 use hire_ppo::Policy;
 
-use crate::cmd_run::RunConfig;
 use crate::failure::Failure;
+use crate::run_config::RunConfig;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -37,12 +37,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     if a.episodes == 0 {
         return Err(Failure::usage("--episodes must be at least 1"));
     }
-    let path = a.dir.join("config.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        Failure::usage(format!("{}: cannot read ({e}); is {} a run directory?", path.display(), a.dir.display()))
-    })?;
-    let rc: RunConfig =
-        toml::from_str(&text).map_err(|e| Failure::usage(format!("{}: {}", path.display(), e.message())))?;
+    let rc = RunConfig::load(&a.dir, "hire eval")?;
     let ckpt = a.dir.join("checkpoints").join("last");
     if !ckpt.join("state.json").exists() {
         return Err(Failure::usage(format!("{} has no checkpoint (checkpoints/last)", a.dir.display())));

@@ -34,6 +34,8 @@ pub mod cmd_run;
 mod cmd_spec;
 mod cmd_study;
 mod failure;
+mod progress;
+pub mod run_config;
 
 pub use failure::Failure;
 

@@ -10,7 +10,9 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use hire_cli::cmd_run::{RunArgs, RunConfig, build, resolve};
+use hire_cli::Failure;
+use hire_cli::cmd_run::RunArgs;
+use hire_cli::run_config::{RunConfig, resolve_request};
 use hire_envs::minigrid::{trace, verify};
 use hire_ppo::{Policy, PpoConfig, Trainer};
 use proptest::prelude::*;
@@ -115,6 +117,11 @@ proptest! {
     }
 }
 
+/// `hire run`'s resolver on parsed command-line arguments.
+fn resolve(a: &RunArgs) -> Result<RunConfig, Failure> {
+    resolve_request(&hire_core::RunRequest::from(a))
+}
+
 fn args(spec: &str, env: &str, set: Vec<String>) -> RunArgs {
     RunArgs {
         spec: spec.into(),
@@ -207,7 +214,7 @@ proptest! {
         let sets = vec!["latent=16".to_string(), format!("{name}.latent=16"), format!("{key}={v}")];
         let a = args(name, "Empty-5x5", sets);
         if let Ok(rc) = resolve(&a) {
-            let _ = build(&rc, 2);
+            let _ = rc.build(2);
         }
     }
 }
@@ -432,7 +439,7 @@ fn fixture() -> &'static Fixture {
         // Small networks: building one (orthogonal init) dominates each case's time.
         let sets = ["num_steps=8", "latent=16", "rnd.latent=16"].map(String::from).to_vec();
         let rc = resolve(&args("rnd", "Empty-5x5", sets)).unwrap();
-        let (env, hook) = build(&rc, rc.ppo.num_envs).unwrap();
+        let (env, hook) = rc.build(rc.ppo.num_envs).unwrap();
         let mut t = Trainer::new(rc.ppo.clone(), env, Box::new(hook)).unwrap();
         t.train_until(32, &mut |_| ControlFlow::Continue(())).unwrap();
         let ckpt = dir.path().join("last");
@@ -547,10 +554,10 @@ proptest! {
                 edit_file(&target, e);
             }
         }
-        let (env, _) = build(&f.rc, 1).unwrap();
+        let (env, _) = f.rc.build(1).unwrap();
         let _ = Policy::load(&ckpt, &env.obs_space(), env.action_space().n);
         if !trainer_would_abort(&ckpt) {
-            let (env, hook) = build(&f.rc, f.rc.ppo.num_envs).unwrap();
+            let (env, hook) = f.rc.build(f.rc.ppo.num_envs).unwrap();
             let _ = Trainer::resume(&ckpt, env, Box::new(hook));
         }
     }
@@ -559,9 +566,9 @@ proptest! {
 #[test]
 fn the_untampered_fixture_resumes_and_its_policy_acts_as_the_trainer_does() {
     let f = fixture();
-    let (env, hook) = build(&f.rc, f.rc.ppo.num_envs).unwrap();
+    let (env, hook) = f.rc.build(f.rc.ppo.num_envs).unwrap();
     let mut t = Trainer::resume(&f.ckpt, env, Box::new(hook)).unwrap();
-    let (mut env, _) = build(&f.rc, 1).unwrap();
+    let (mut env, _) = f.rc.build(1).unwrap();
     let mut p = Policy::load(&f.ckpt, &env.obs_space(), env.action_space().n).unwrap();
     env.reset(123).unwrap();
     for greedy in [false, true, false] {

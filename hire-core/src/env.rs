@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::Result;
+use crate::error::Result;
 use crate::space::{ActionSpace, ObsRef, ObsSpace};
 
 /// Statistics of one finished episode.
@@ -30,6 +30,36 @@ pub struct Coverage {
     pub states: u32,
 }
 
+/// What the last step of a [`VecEnv`] gave besides observations: each env's reward and episode
+/// flags, and the episodes that ended in it.
+#[derive(Debug, Clone, Default)]
+pub struct StepOutcome {
+    pub rewards: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    pub finished: Vec<EpisodeStats>,
+}
+
+impl StepOutcome {
+    /// The outcome of no step yet, for `num_envs` envs.
+    pub fn new(num_envs: usize) -> Self {
+        Self {
+            rewards: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            finished: Vec::with_capacity(num_envs),
+        }
+    }
+
+    /// Back to the outcome of no step (after a reset).
+    pub fn clear(&mut self) {
+        self.rewards.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.finished.clear();
+    }
+}
+
 /// A batch of `N` environments stepped together, with auto-reset in the same step.
 ///
 /// After [`step`](Self::step): [`obs`](Self::obs) is what to act on next (the reset observation
@@ -47,12 +77,22 @@ pub trait VecEnv: Send {
     fn obs(&self) -> ObsRef<'_>;
     /// Next observations of the last transition, `N * obs_len`.
     fn final_obs(&self) -> ObsRef<'_>;
+    /// Rewards, episode flags and ended episodes of the last step.
+    fn outcome(&self) -> &StepOutcome;
     /// Rewards of the last step.
-    fn rewards(&self) -> &[f32];
-    fn terminated(&self) -> &[bool];
-    fn truncated(&self) -> &[bool];
+    fn rewards(&self) -> &[f32] {
+        &self.outcome().rewards
+    }
+    fn terminated(&self) -> &[bool] {
+        &self.outcome().terminated
+    }
+    fn truncated(&self) -> &[bool] {
+        &self.outcome().truncated
+    }
     /// Episodes that ended in the last step.
-    fn finished(&self) -> &[EpisodeStats];
+    fn finished(&self) -> &[EpisodeStats] {
+        &self.outcome().finished
+    }
     /// RGB frame (`h, w, rgb bytes`) of env `i`'s full view, if the env can render.
     fn render(&self, _env: usize, _tile: usize) -> Option<(usize, usize, Vec<u8>)> {
         None

@@ -1,6 +1,6 @@
 //! Fusion strategies: n reward matrices in, one out.
 
-use crate::Result;
+use crate::error::Result;
 use crate::rollout::RewardMatrix;
 
 /// A fusion strategy `f(I_1..I_n)`.

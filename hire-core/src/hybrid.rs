@@ -5,13 +5,13 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{Error, Result};
 use crate::fusion::Fusion;
 use crate::registry;
 use crate::reward::{IntrinsicReward, RewardContext, UpdateJob, UpdateStats};
 use crate::rollout::{RewardMatrix, Rollout, Transition};
 use crate::space::ObsRef;
 use crate::spec::Spec;
-use crate::{Error, Result};
 
 /// Statistics of one reward component in one rollout (before fusion).
 #[derive(Debug, Clone, Serialize, Deserialize)]

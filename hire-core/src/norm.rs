@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::space::ObsRef;
+
 /// Running mean and variance per element, merged batch by batch with Chan's parallel formula.
 ///
 /// Starts at mean 0, var 1, count 1e-4 like the authors' library (a cumulative average, not an EMA).
@@ -37,10 +39,10 @@ impl RunningMeanStd {
     /// [`update`](Self::update) for observations as stored (bytes or f32), read in place: a
     /// Procgen rollout is 0.2 GB of bytes and would be 0.8 GB as an f32 copy. A byte is exact in
     /// f32 and in f64, so this gives the bits of `update` on the f32 copy.
-    pub fn update_obs(&mut self, obs: crate::ObsRef<'_>) {
+    pub fn update_obs(&mut self, obs: ObsRef<'_>) {
         match obs {
-            crate::ObsRef::U8(v) => self.update_with(v, |x| x as f64),
-            crate::ObsRef::F32(v) => self.update(v),
+            ObsRef::U8(v) => self.update_with(v, |x| x as f64),
+            ObsRef::F32(v) => self.update(v),
         }
     }
 
@@ -179,13 +181,13 @@ mod tests {
         let copy: Vec<f32> = bytes.iter().map(|&b| b as f32).collect();
         let (mut a, mut b) = (RunningMeanStd::new(48), RunningMeanStd::new(48));
         for _ in 0..3 {
-            a.update_obs(crate::ObsRef::U8(&bytes));
+            a.update_obs(ObsRef::U8(&bytes));
             b.update(&copy);
         }
         assert_eq!(a, b);
         assert!(a.mean.iter().any(|&m| m != 0.0));
         let mut c = RunningMeanStd::new(48);
-        c.update_obs(crate::ObsRef::F32(&copy));
+        c.update_obs(ObsRef::F32(&copy));
         let mut d = RunningMeanStd::new(48);
         d.update(&copy);
         assert_eq!(c, d);

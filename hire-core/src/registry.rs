@@ -1,9 +1,9 @@
 //! Lookups over what was registered at link time, with duplicate detection and suggestions.
 
 use crate::env::{EnvFamily, EnvOptions, VecEnv};
+use crate::error::{Error, Result};
 use crate::fusion::FusionEntry;
 use crate::reward::RewardEntry;
-use crate::{Error, Result};
 
 /// All registered rewards, paper order first (N, R, I, E), then by name.
 pub fn rewards() -> Vec<&'static RewardEntry> {
@@ -116,20 +116,23 @@ pub fn find_env_family(id: &str) -> Option<&'static EnvFamily> {
     inventory::iter::<EnvFamily>.into_iter().find(|f| (f.accepts)(id))
 }
 
+/// The family accepting `id`, or an error naming the closest known ids: what an unknown id is
+/// told, without building anything.
+pub fn env_family(id: &str) -> Result<&'static EnvFamily> {
+    find_env_family(id).ok_or_else(|| {
+        let ids: Vec<String> = env_families().iter().flat_map(|f| (f.known_ids)()).collect();
+        let near = closest_env_ids(id, &ids, 3);
+        Error::Unknown(if near.is_empty() {
+            format!("unknown env `{id}` (no env families are registered in this binary)")
+        } else {
+            format!("unknown env `{id}`; closest known ids: {} (`hire list envs` shows all)", quote(&near))
+        })
+    })
+}
+
 /// Build a vector env from an id, or fail naming the closest known ids.
 pub fn make_env(id: &str, opts: &EnvOptions) -> Result<Box<dyn VecEnv>> {
-    match find_env_family(id) {
-        Some(f) => (f.build)(id, opts),
-        None => {
-            let ids: Vec<String> = env_families().iter().flat_map(|f| (f.known_ids)()).collect();
-            let near = closest_env_ids(id, &ids, 3);
-            Err(Error::Unknown(if near.is_empty() {
-                format!("unknown env `{id}` (no env families are registered in this binary)")
-            } else {
-                format!("unknown env `{id}`; closest known ids: {} (`hire list envs` shows all)", quote(&near))
-            }))
-        }
-    }
+    (env_family(id)?.build)(id, opts)
 }
 
 /// Up to `k` of `ids` closest to `query`, comparing bare names ([`bare_env_name`]): `MiniGrid-`

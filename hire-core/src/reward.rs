@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Result;
+use crate::error::Result;
 use crate::rollout::{RewardMatrix, Rollout, Transition};
 use crate::space::{ActionSpace, ObsRef, ObsSpace};
 

@@ -1,7 +1,7 @@
 //! What a reward module sees: one rollout of `T` steps by `N` envs, and single transitions.
 
+use crate::error::{Error, Result};
 use crate::space::{ActionSpace, ObsData, ObsRef, ObsSpace};
-use crate::{Error, Result};
 
 /// A `T x N` matrix of f32, row-major (`data[t * n + i]`), row `t` = step, column `i` = env.
 #[derive(Debug, Clone, PartialEq)]
@@ -157,12 +157,6 @@ impl Rollout {
             truncated: &self.truncated[t * n..(t + 1) * n],
             episode_start: &self.episode_start[t * n..(t + 1) * n],
         }
-    }
-    /// Observation `s_t` of env `i`.
-    pub fn obs_at(&self, t: usize, i: usize) -> ObsRef<'_> {
-        let len = self.obs_len();
-        let k = (t * self.num_envs + i) * len;
-        self.obs.as_ref().slice(k, k + len)
     }
     /// Next observation `s_{t+1}` of env `i`.
     pub fn next_obs_at(&self, t: usize, i: usize) -> ObsRef<'_> {

@@ -1,11 +1,11 @@
 //! One description of a `hire run`: what it trains, where it writes and its command line.
 //!
-//! The same run used to be spelled out three times (the CLI's flags, the argv a sweep rebuilt by
-//! hand for its child processes and its Slurm tasks, the arguments `hire bench` filled in), and
-//! the copies could drift apart. Now the CLI's clap arguments convert into a [`RunRequest`],
-//! `hire bench` builds one directly, and `hire sweep` builds one per run and starts
-//! `hire <`[`RunRequest::to_args`]`>`, so the argv, the run directory ([`RunRequest::run_dir`])
-//! and the summary location ([`RunRequest::summary_path`]) have one source.
+//! A run is described here once, so that the CLI's flags, the argv of a sweep's child processes
+//! and Slurm tasks, and the arguments `hire bench` fills in cannot drift apart: the CLI's clap
+//! arguments convert into a [`RunRequest`], `hire bench` builds one directly, and `hire sweep`
+//! builds one per run and starts `hire <`[`RunRequest::to_args`]`>`, so the argv, the run
+//! directory ([`RunRequest::run_dir`]) and the summary location ([`RunRequest::summary_path`])
+//! have one source.
 //!
 //! The request lives here, below hire-report and hire-cli, because both need it and hire-report
 //! must not depend on the CLI. Resolving the PPO configuration needs hire-ppo and stays in the CLI
@@ -14,7 +14,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::Result;
+use crate::error::Result;
 use crate::layout::spec_run_dir;
 use crate::registry;
 use crate::spec::Spec;

@@ -89,12 +89,6 @@ impl<'a> ObsRef<'a> {
             ObsRef::F32(v) => out.iter_mut().zip(v.iter()).for_each(|(o, &x)| *o = x * scale),
         }
     }
-    /// Owned f32 copy.
-    pub fn to_f32_vec(&self) -> Vec<f32> {
-        let mut out = vec![0.0; self.len()];
-        self.to_f32_into(&mut out, 1.0);
-        out
-    }
     /// Owned copy.
     pub fn to_owned(&self) -> ObsData {
         match self {

@@ -11,9 +11,9 @@
 
 use std::fmt;
 
+use crate::error::{Error, Result};
 use crate::fusion::FusionEntry;
 use crate::registry::{self, closest, quote};
-use crate::{Error, Result};
 
 /// A parsed, resolved spec. Reward names are the registry's canonical names; strategies their codes.
 #[derive(Debug, Clone, PartialEq)]

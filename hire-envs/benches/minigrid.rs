@@ -4,7 +4,7 @@
 //! `cargo bench -p hire-envs --bench minigrid`
 //!
 //! Measured on the shared 2-vCPU dev box (load average ~7, so pessimistic), against the Python
-//! MiniGrid figures of the README's "Speed" section: DoorKey-8x8 ~4.7 M steps/s (Python 6.6 k,
+//! MiniGrid figures of docs/speed.md, "Native MiniGrid": DoorKey-8x8 ~4.7 M steps/s (Python 6.6 k,
 //! ~700x), MultiRoom-N7-S8 ~3.2 M steps/s (Python 9.8 k, ~320x), 256-env KeyCorridorS10R7 step
 //! ~0.12 ms. For the N12-S10 reset median over seeds 0..199 (Python 106 ms) run the
 //! `reset_times` example.

@@ -1,5 +1,5 @@
-//! Reset (generation + first observation) times over seeds 0..N, as in the README's "Speed"
-//! section:
+//! Reset (generation + first observation) times over seeds 0..N, as in docs/speed.md,
+//! "Native MiniGrid":
 //! `cargo run --release -p hire-envs --example reset_times -- MiniGrid-MultiRoom-N12-S10-v0 200`
 
 use std::time::Instant;

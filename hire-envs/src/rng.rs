@@ -82,6 +82,28 @@ pub struct NpRng {
     log: Option<Vec<RngCall>>,
 }
 
+/// numpy's bounded Lemire draw for one word type `$t` (32 or 64 bits, as numpy writes it once
+/// per width): the draw of `$next` times the range's size, in the double-width `$wide`, drawn
+/// again while its low word falls below `(MAX - rng) % size`; the high word is the value.
+macro_rules! lemire {
+    ($(#[$attr:meta])* $name:ident, $t:ty, $wide:ty, $next:ident) => {
+        $(#[$attr])*
+        fn $name(&mut self, rng: $t) -> $t {
+            let excl = rng + 1;
+            let mut m = self.$next() as $wide * excl as $wide;
+            let mut leftover = m as $t;
+            if leftover < excl {
+                let threshold = (<$t>::MAX - rng) % excl;
+                while leftover < threshold {
+                    m = self.$next() as $wide * excl as $wide;
+                    leftover = m as $t;
+                }
+            }
+            (m >> <$t>::BITS) as $t
+        }
+    };
+}
+
 impl NpRng {
     /// The generator gymnasium's `reset(seed=seed)` builds.
     pub fn new(seed: u64) -> Self {
@@ -151,35 +173,16 @@ impl NpRng {
         v as u32
     }
 
-    /// Lemire's method on 32-bit draws; `rng` is the inclusive range, `0 < rng < 2^32 - 1`.
-    #[inline]
-    fn bounded_u32(&mut self, rng: u32) -> u32 {
-        let excl = rng + 1;
-        let mut m = self.next_u32() as u64 * excl as u64;
-        let mut leftover = m as u32;
-        if leftover < excl {
-            let threshold = (u32::MAX - rng) % excl;
-            while leftover < threshold {
-                m = self.next_u32() as u64 * excl as u64;
-                leftover = m as u32;
-            }
-        }
-        (m >> 32) as u32
-    }
+    lemire!(
+        /// Lemire's method on 32-bit draws; `rng` is the inclusive range, `0 < rng < 2^32 - 1`.
+        #[inline]
+        bounded_u32, u32, u64, next_u32
+    );
 
-    fn bounded_u64(&mut self, rng: u64) -> u64 {
-        let excl = rng + 1;
-        let mut m = self.next_u64() as u128 * excl as u128;
-        let mut leftover = m as u64;
-        if leftover < excl {
-            let threshold = (u64::MAX - rng) % excl;
-            while leftover < threshold {
-                m = self.next_u64() as u128 * excl as u128;
-                leftover = m as u64;
-            }
-        }
-        (m >> 64) as u64
-    }
+    lemire!(
+        /// Lemire's method on 64-bit draws; `rng` is the inclusive range, `0 < rng < 2^64 - 1`.
+        bounded_u64, u64, u128, next_u64
+    );
 
     /// `Generator.integers(low, high)` (int64, `high` exclusive). A range of one value draws
     /// nothing. An empty range returns `low` and is remembered (see [`take_bad_range`]).

@@ -100,15 +100,8 @@ fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
     let mut vs: Vec<Vec<f64>> = Vec::with_capacity(n);
     let mut diag = vec![0f64; n];
     for k in 0..n {
-        let x = &cols[k][k..];
-        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-        // alpha = -sign(x0) ||x|| avoids cancellation in v0 = x0 - alpha.
-        let alpha = if x[0] >= 0.0 { -norm } else { norm };
-        let mut v = x.to_vec();
-        v[0] -= alpha;
-        let vnorm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if vnorm > 0.0 {
-            v.iter_mut().for_each(|x| *x /= vnorm);
+        let (v, unit) = householder_vector(&cols[k][k..]);
+        if unit {
             // A[k.., j] -= 2 v (v . A[k.., j]) for the remaining columns.
             reflect_all(&mut cols[k..], k, &v);
         }
@@ -122,6 +115,28 @@ fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
     for k in (0..n).rev() {
         reflect_all(&mut q[k..], k, &vs[k]);
     }
+    signed_row_major(&q, &diag, m, n)
+}
+
+/// The Householder vector of `x` (rows `k..` of column `k`): `v = x - alpha e_0`, scaled to unit
+/// length, and whether it could be (a zero `v` reflects nothing).
+fn householder_vector(x: &[f64]) -> (Vec<f64>, bool) {
+    let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+    // alpha = -sign(x0) ||x|| avoids cancellation in v0 = x0 - alpha.
+    let alpha = if x[0] >= 0.0 { -norm } else { norm };
+    let mut v = x.to_vec();
+    v[0] -= alpha;
+    let vnorm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let unit = vnorm > 0.0;
+    if unit {
+        v.iter_mut().for_each(|x| *x /= vnorm);
+    }
+    (v, unit)
+}
+
+/// The columns `q` (each of `m` rows) as an `m x n` row-major matrix, column `j` multiplied by
+/// `sign(R_jj)` (`diag[j]`).
+fn signed_row_major(q: &[Vec<f64>], diag: &[f64], m: usize, n: usize) -> Vec<f64> {
     let mut out = vec![0f64; m * n];
     for (j, col) in q.iter().enumerate() {
         let sign = if diag[j] < 0.0 { -1.0 } else { 1.0 };
@@ -135,7 +150,7 @@ fn householder_q(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
 /// [`reflect`] of rows `k..` of every column, [`GROUP`] columns at a time. Each column's dot
 /// product adds its terms in `reflect`'s order, so the bits are the same; interleaving the
 /// group's dot products lets the additions overlap instead of each waiting for the one before
-/// (one column at a time, the loop was latency-bound and most of a run's start-up).
+/// (one column at a time, the loop is latency-bound and would be most of a run's start-up).
 fn reflect_all(cols: &mut [Vec<f64>], k: usize, v: &[f64]) {
     let len = v.len();
     let mut groups = cols.chunks_exact_mut(GROUP);
@@ -195,20 +210,15 @@ mod tests {
         worst
     }
 
-    /// The clear version: one column at a time, as `householder_q` was first written.
+    /// The plain QR, the oracle of `reflect_all`'s grouping and of the columns it skips: every
+    /// reflection through `reflect`, one column at a time, every column of Q.
     fn householder_q_one_column_at_a_time(m: usize, n: usize, a: Vec<f64>) -> Vec<f64> {
         let mut cols: Vec<Vec<f64>> = (0..n).map(|j| (0..m).map(|i| a[i * n + j]).collect()).collect();
         let mut vs = Vec::new();
         let mut diag = vec![0f64; n];
         for k in 0..n {
-            let x = &cols[k][k..];
-            let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-            let alpha = if x[0] >= 0.0 { -norm } else { norm };
-            let mut v = x.to_vec();
-            v[0] -= alpha;
-            let vnorm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if vnorm > 0.0 {
-                v.iter_mut().for_each(|x| *x /= vnorm);
+            let (v, unit) = householder_vector(&cols[k][k..]);
+            if unit {
                 for col in cols[k..].iter_mut() {
                     reflect(&mut col[k..], &v);
                 }
@@ -222,14 +232,7 @@ mod tests {
                 reflect(&mut col[k..], &vs[k]);
             }
         }
-        let mut out = vec![0f64; m * n];
-        for (j, col) in q.iter().enumerate() {
-            let sign = if diag[j] < 0.0 { -1.0 } else { 1.0 };
-            for (i, &x) in col.iter().enumerate() {
-                out[i * n + j] = sign * x;
-            }
-        }
-        out
+        signed_row_major(&q, &diag, m, n)
     }
 
     #[test]

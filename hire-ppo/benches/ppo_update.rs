@@ -11,7 +11,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hire_core::ObsSpace;
 use hire_nn::{Adam, AdamConfig, EncoderKind};
 use hire_ppo::agent::Agent;
-use hire_ppo::loss::{LossCoefs, LossInput, ppo_loss};
+use hire_ppo::loss::{LossCoefs, Minibatch, ppo_loss};
 use hire_ppo::rng::Pcg32;
 
 fn bench(c: &mut Criterion) {
@@ -34,11 +34,13 @@ fn bench(c: &mut Criterion) {
         let len = space.len();
         let x = agent.input_from_vec((0..m * len).map(|i| (i % 11) as f32 / 11.0).collect(), m).unwrap();
         let xi = agent.input_from_vec((0..envs * len).map(|i| (i % 7) as f32 / 7.0).collect(), envs).unwrap();
-        let actions = Tensor::from_vec((0..m as u32).map(|i| i % 15).collect(), (m, 1), &dev).unwrap();
-        let old_logp = Tensor::from_vec(vec![-2.7f32; m], m, &dev).unwrap();
-        let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
-        let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
-        let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
+        let batch = Minibatch {
+            actions: Tensor::from_vec((0..m as u32).map(|i| i % 15).collect(), (m, 1), &dev).unwrap(),
+            old_logp: Tensor::from_vec(vec![-2.7f32; m], m, &dev).unwrap(),
+            advantages: Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap(),
+            returns: Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap(),
+            old_values: Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap(),
+        };
         let coefs = LossCoefs {
             clip_coef: 0.1,
             clip_vloss: true,
@@ -70,16 +72,7 @@ fn bench(c: &mut Criterion) {
                         } else {
                             agent.forward_train(&x).unwrap()
                         };
-                        let input = LossInput {
-                            logits: &logits,
-                            values: &values,
-                            actions: &actions,
-                            old_logp: &old_logp,
-                            advantages: &adv,
-                            returns: &ret,
-                            old_values: &oldv,
-                        };
-                        let (loss, _) = ppo_loss(&input, &coefs).unwrap();
+                        let (loss, _) = ppo_loss(&logits, &values, &batch, &coefs).unwrap();
                         opt.backward_step_with(&loss, tape, Some(0.5)).unwrap()
                     })
                 })

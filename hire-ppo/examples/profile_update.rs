@@ -9,7 +9,7 @@ use candle_core::{Device, Tensor};
 use hire_core::ObsSpace;
 use hire_nn::{Adam, AdamConfig, EncoderKind};
 use hire_ppo::agent::Agent;
-use hire_ppo::loss::{LossCoefs, LossInput, ppo_loss};
+use hire_ppo::loss::{LossCoefs, Minibatch, ppo_loss};
 use hire_ppo::rng::Pcg32;
 
 fn main() {
@@ -26,11 +26,13 @@ fn main() {
     let agent = Agent::new(&space, 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
     let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
     let x = agent.input_from_vec((0..m * space.len()).map(|i| (i % 11) as f32).collect(), m).unwrap();
-    let actions = Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap();
-    let old_logp = Tensor::from_vec(vec![-1.9f32; m], m, &dev).unwrap();
-    let adv = Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap();
-    let ret = Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap();
-    let oldv = Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap();
+    let batch = Minibatch {
+        actions: Tensor::from_vec((0..m as u32).map(|i| i % 7).collect(), (m, 1), &dev).unwrap(),
+        old_logp: Tensor::from_vec(vec![-1.9f32; m], m, &dev).unwrap(),
+        advantages: Tensor::from_vec((0..m).map(|i| (i % 5) as f32 - 2.0).collect(), m, &dev).unwrap(),
+        returns: Tensor::from_vec(vec![0.5f32; m], (m, 1), &dev).unwrap(),
+        old_values: Tensor::from_vec(vec![0.4f32; m], (m, 1), &dev).unwrap(),
+    };
     let c =
         LossCoefs { clip_coef: 0.1, clip_vloss: true, vf_clip: 0.1, clipped_heads: 1, ent_coef: 0.01, vf_coef: 0.5 };
     let env_num = |k: &str| std::env::var(k).ok().and_then(|s| s.parse::<usize>().ok());
@@ -48,16 +50,7 @@ fn main() {
                 agent.forward_train(&x).unwrap()
             };
             let t1 = Instant::now();
-            let input = LossInput {
-                logits: &logits,
-                values: &values,
-                actions: &actions,
-                old_logp: &old_logp,
-                advantages: &adv,
-                returns: &ret,
-                old_values: &oldv,
-            };
-            let (loss, _) = ppo_loss(&input, &c).unwrap();
+            let (loss, _) = ppo_loss(&logits, &values, &batch, &c).unwrap();
             let t2 = Instant::now();
             let mut grads = loss.backward().unwrap();
             let tc = Instant::now();

@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 use hire_core::{Error, Result};
 use hire_nn::EncoderKind;
 
+use crate::loss::LossCoefs;
+
 /// Which rewards PPO trains on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -27,7 +29,7 @@ pub enum Mixing {
     /// (`gamma_int`, returns continuing across episode ends unless `int_episodic`, value loss
     /// unclipped), and the policy follows `c_ext * A_ext + c_int * A_int`, as RND (Burda et al.
     /// 2019) and CleanRL's RND PPO do. Ending an episode then costs the agent no future bonus,
-    /// so the bonus no longer pays it to avoid the goal (see the README's faithfulness table).
+    /// so the bonus does not pay it to avoid the goal (see the README's faithfulness table).
     /// `f(I)` is scaled by `int_norm` first, and the mixed advantage is normalised per
     /// minibatch only with `norm_adv_bonus`.
     #[default]
@@ -244,7 +246,7 @@ impl PpoConfig {
             gamma: 0.999,
             minibatch_size: 2048,
             // IMPALA on 2048 frames of 64x64x3 at once holds ~14 GB of activations; in parts of 64
-            // the peak RSS of a run is under 2 GB and the update is faster (README, Procgen).
+            // the update is faster and a run's peak RSS is ~3 GB (docs/speed.md, "Procgen memory").
             micro_batch_size: 64,
             update_epochs: 3,
             clip_coef: 0.2,
@@ -336,6 +338,19 @@ impl PpoConfig {
     /// TOML text of every field (the resolved config written next to a run).
     pub fn to_toml(&self) -> Result<String> {
         toml::to_string(self).map_err(|e| Error::Config(e.to_string()))
+    }
+
+    /// The PPO loss's coefficients. Value clipping is the extrinsic head's only: a second,
+    /// intrinsic head is unclipped (`crate::loss`).
+    pub fn loss_coefs(&self) -> LossCoefs {
+        LossCoefs {
+            clip_coef: self.clip_coef,
+            clip_vloss: self.clip_vloss,
+            vf_clip: self.vf_clip,
+            clipped_heads: 1,
+            ent_coef: self.ent_coef,
+            vf_coef: self.vf_coef,
+        }
     }
 
     /// The policy encoder for an obs space (`network`, or the space's default when `auto`).

@@ -53,42 +53,40 @@ impl LossStats {
     }
 }
 
-/// Minibatch inputs (all on one device).
+/// The rollout's side of one minibatch, as the loss takes it (all on one device); the
+/// network's side (logits and values) comes from the forward pass over its observations.
 #[derive(Debug)]
-pub struct LossInput<'a> {
-    /// `(B, A)` logits of the current policy.
-    pub logits: &'a Tensor,
-    /// `(B, H)` current values (H = 1, or 2 for the two-head critic).
-    pub values: &'a Tensor,
+pub struct Minibatch {
     /// `(B, 1)` u32 actions taken.
-    pub actions: &'a Tensor,
+    pub actions: Tensor,
     /// `(B)` log-probabilities of the actions under the rollout policy.
-    pub old_logp: &'a Tensor,
+    pub old_logp: Tensor,
     /// `(B)` advantages (already normalised if wanted).
-    pub advantages: &'a Tensor,
-    /// `(B, H)` returns and rollout values.
-    pub returns: &'a Tensor,
-    pub old_values: &'a Tensor,
+    pub advantages: Tensor,
+    /// `(B, H)` returns and rollout values (H = 1, or 2 for the two-head critic).
+    pub returns: Tensor,
+    pub old_values: Tensor,
 }
 
-/// The scalar loss to minimise, and its parts. Each value head contributes its own mean loss.
-pub fn ppo_loss(x: &LossInput<'_>, c: &LossCoefs) -> CResult<(Tensor, LossStats)> {
-    let logp_all = candle_nn::ops::log_softmax(x.logits, D::Minus1)?;
-    let logp = logp_all.gather(x.actions, 1)?.squeeze(1)?;
-    let logratio = (&logp - x.old_logp)?;
+/// The scalar loss to minimise, and its parts, for the current policy's `(B, A)` logits and
+/// `(B, H)` values on the minibatch `b`. Each value head contributes its own mean loss.
+pub fn ppo_loss(logits: &Tensor, values: &Tensor, b: &Minibatch, c: &LossCoefs) -> CResult<(Tensor, LossStats)> {
+    let logp_all = candle_nn::ops::log_softmax(logits, D::Minus1)?;
+    let logp = logp_all.gather(&b.actions, 1)?.squeeze(1)?;
+    let logratio = (&logp - &b.old_logp)?;
     let ratio = logratio.exp()?;
 
-    let neg_adv = x.advantages.neg()?;
+    let neg_adv = b.advantages.neg()?;
     let pg1 = (&neg_adv * &ratio)?;
     let pg2 = (&neg_adv * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef)?)?;
     let pg_loss = pg1.maximum(&pg2)?.mean_all()?;
 
-    let v_unclipped = (x.values - x.returns)?.sqr()?;
-    let heads = x.values.dim(1)?;
+    let v_unclipped = (values - &b.returns)?.sqr()?;
+    let heads = values.dim(1)?;
     let clipped = if c.clip_vloss { c.clipped_heads.min(heads) } else { 0 };
     let v_per = if clipped > 0 {
-        let v_clipped = (x.old_values + (x.values - x.old_values)?.clamp(-c.vf_clip, c.vf_clip)?)?;
-        let v_max = v_unclipped.maximum(&(v_clipped - x.returns)?.sqr()?)?;
+        let v_clipped = (&b.old_values + (values - &b.old_values)?.clamp(-c.vf_clip, c.vf_clip)?)?;
+        let v_max = v_unclipped.maximum(&(v_clipped - &b.returns)?.sqr()?)?;
         if clipped == heads {
             v_max
         } else {
@@ -154,16 +152,8 @@ mod tests {
             ent_coef: 0.01,
             vf_coef: 0.5,
         };
-        let input = LossInput {
-            logits: &logits,
-            values: &values,
-            actions: &actions,
-            old_logp: &old_logp,
-            advantages: &adv,
-            returns: &returns,
-            old_values: &old_values,
-        };
-        let (loss, s) = ppo_loss(&input, &c).unwrap();
+        let b = Minibatch { actions, old_logp, advantages: adv, returns, old_values };
+        let (loss, s) = ppo_loss(&logits, &values, &b, &c).unwrap();
         // pg: s0 max(-1.25, -1.2) = -1.2; s1 max(2*1, 2*1) = 2 -> mean 0.4
         assert!((s.policy_loss - 0.4).abs() < 1e-5, "{s:?}");
         // v: s0 max((1.5-2)^2, (1.2-2)^2) = 0.64; s1 max(0.81, 0.81) = 0.81 -> 0.5 * 0.725
@@ -181,9 +171,8 @@ mod tests {
         // Gradient flows only through the unclipped sample of the surrogate: d pg / d logits[0]
         // is zero for sample 0 (clipped, ratio above 1 + c with A > 0).
         let logits_var = candle_core::Var::from_tensor(&logits).unwrap();
-        let input = LossInput { logits: logits_var.as_tensor(), ..input };
         let c0 = LossCoefs { ent_coef: 0.0, vf_coef: 0.0, ..c };
-        let (l, _) = ppo_loss(&input, &c0).unwrap();
+        let (l, _) = ppo_loss(logits_var.as_tensor(), &values, &b, &c0).unwrap();
         let g = l.backward().unwrap();
         let gl = g.get(logits_var.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
         assert_eq!(gl[0], [0.0, 0.0]);
@@ -204,18 +193,16 @@ mod tests {
             vf_coef: 1.0,
         };
         let (values, old, ret) = (t(&[3.0], &[1, 1]), t(&[0.0], &[1, 1]), t(&[1.0], &[1, 1]));
-        let input = LossInput {
-            logits: &logits,
-            values: &values,
-            actions: &actions,
-            old_logp: &t(&[0.5f32.ln()], &[1]),
-            advantages: &t(&[0.0], &[1]),
-            returns: &ret,
-            old_values: &old,
+        let b = Minibatch {
+            actions,
+            old_logp: t(&[0.5f32.ln()], &[1]),
+            advantages: t(&[0.0], &[1]),
+            returns: ret,
+            old_values: old,
         };
-        let (_, s) = ppo_loss(&input, &c).unwrap();
+        let (_, s) = ppo_loss(&logits, &values, &b, &c).unwrap();
         assert!((s.value_loss - 2.0).abs() < 1e-6); // 0.5 * (3 - 1)^2
-        let (_, s) = ppo_loss(&input, &LossCoefs { clip_vloss: true, ..c }).unwrap();
+        let (_, s) = ppo_loss(&logits, &values, &b, &LossCoefs { clip_vloss: true, ..c }).unwrap();
         // clipped: max(4, (0.2 - 1)^2 = 0.64) = 4 -> the max keeps the pessimistic one
         assert!((s.value_loss - 2.0).abs() < 1e-6);
     }
@@ -234,22 +221,14 @@ mod tests {
         let (old, ret) = (t(&[0.0, 0.0], &[1, 2]), t(&[2.0, 2.0], &[1, 2]));
         let adv = t(&[0.0], &[1]);
         let old_logp = t(&[0.5f32.ln()], &[1]);
-        let input = LossInput {
-            logits: &logits,
-            values: values.as_tensor(),
-            actions: &actions,
-            old_logp: &old_logp,
-            advantages: &adv,
-            returns: &ret,
-            old_values: &old,
-        };
-        let (loss, s) = ppo_loss(&input, &c).unwrap();
+        let b = Minibatch { actions, old_logp, advantages: adv, returns: ret, old_values: old };
+        let (loss, s) = ppo_loss(&logits, values.as_tensor(), &b, &c).unwrap();
         // head 0: max(1.5^2, 1.8^2) = 3.24; head 1: 1.5^2 = 2.25 -> 0.5 * (3.24 + 2.25)
         assert!((s.value_loss - 2.745).abs() < 1e-5, "{s:?}");
         let g = loss.backward().unwrap().get(values.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
         assert_eq!(g[0][0], 0.0, "the clipped head gets no gradient");
         assert!((g[0][1] + 1.5).abs() < 1e-5, "{g:?}");
-        let (_, s) = ppo_loss(&input, &LossCoefs { clipped_heads: 2, ..c }).unwrap();
+        let (_, s) = ppo_loss(&logits, values.as_tensor(), &b, &LossCoefs { clipped_heads: 2, ..c }).unwrap();
         assert!((s.value_loss - 3.24).abs() < 1e-5, "{s:?}");
     }
 

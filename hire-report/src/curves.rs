@@ -18,15 +18,15 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+use hire_core::Result;
+use plotters::style::RGBColor;
 use serde::Deserialize;
 
-use crate::Result;
 use crate::options::ReportOptions;
 use crate::output::{Table, Writer, slug};
 use crate::plot::{self, BandChart, BandSeries};
 use crate::runs::{Category, EnvData, RunSummary};
 use crate::stats::{ScoreMatrix, stratified_bootstrap};
-use plotters::style::RGBColor;
 
 /// The fields of a `metrics.jsonl` record the report reads (others are ignored). Optional
 /// fields may be absent or `null`.

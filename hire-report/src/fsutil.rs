@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::{Error, Result};
+use hire_core::{Error, Result};
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 

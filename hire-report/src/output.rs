@@ -3,7 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::Result;
+use hire_core::Result;
+
 use crate::fsutil::write_atomic;
 use crate::plot;
 

@@ -7,15 +7,17 @@
 //! accompany every plot; report.md says so. The PNG is rendered into a memory buffer and encoded
 //! with the `png` crate, so no image library is pulled in.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use hire_core::{Error, Result};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::fsutil::write_atomic;
-use crate::{Error, Result};
 
 /// Where a sans-serif TrueType font is looked for when `$HIRE_FONT` is unset.
 pub const FONT_PATHS: [&str; 6] = [
@@ -114,6 +116,35 @@ fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The axes of a chart of lines over the data's ranges `x` and `y`; with `text`, the caption and
+/// the axis names (`labels`: title, x, y), `y_area` pixels for the y tick labels and `x_ticks`
+/// for the x tick labels (plotters' own where `None`).
+fn line_axes<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    [title, x_label, y_label]: [&String; 3],
+    y_area: u32,
+    x_ticks: Option<&dyn Fn(&f64) -> String>,
+    text: bool,
+    x: Range<f64>,
+    y: Range<f64>,
+) -> std::result::Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let mut builder = ChartBuilder::on(area);
+    builder.margin(14);
+    if text {
+        builder.caption(title, ("sans-serif", 20)).x_label_area_size(40).y_label_area_size(y_area);
+    }
+    let mut chart = builder.build_cartesian_2d(x, y).map_err(err)?;
+    if text {
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(x_label.as_str()).y_desc(y_label.as_str());
+        if let Some(f) = x_ticks {
+            mesh.x_label_formatter(f);
+        }
+        mesh.label_style(("sans-serif", 12)).draw().map_err(err)?;
+    }
+    Ok(chart)
+}
+
 impl Figure for BarChart {
     fn size(&self) -> (u32, u32) {
         (900, (120 + 22 * self.bars.len() as u32).max(260))
@@ -191,21 +222,8 @@ impl Figure for LineChart {
         root.fill(&WHITE).map_err(err)?;
         let (x0, x1) = finite_range(self.series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
         let (y0, y1) = finite_range(self.series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
-        let mut builder = ChartBuilder::on(root);
-        builder.margin(14);
-        if text {
-            builder.caption(&self.title, ("sans-serif", 20)).x_label_area_size(40).y_label_area_size(50);
-        }
-        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
-        if text {
-            chart
-                .configure_mesh()
-                .x_desc(self.x_label.as_str())
-                .y_desc(self.y_label.as_str())
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(err)?;
-        }
+        let labels = [&self.title, &self.x_label, &self.y_label];
+        let mut chart = line_axes(root, labels, 50, None, text, x0..x1, y0..y1)?;
         for (name, color, points) in &self.series {
             let c = COLORS[color % COLORS.len()];
             let s = chart.draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2))).map_err(err)?;
@@ -279,22 +297,10 @@ impl Figure for BandChart {
         let pts = || self.series.iter().flat_map(|s| s.points.iter());
         let (x0, x1) = finite_range(pts().map(|p| p.0));
         let (y0, y1) = finite_range(pts().flat_map(|p| [p.1, p.2, p.3]));
-        let mut builder = ChartBuilder::on(&plot_area);
-        builder.margin(14);
-        if text {
-            builder.caption(&self.title, ("sans-serif", 20)).x_label_area_size(40).y_label_area_size(60);
-        }
-        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err)?;
-        if text {
-            chart
-                .configure_mesh()
-                .x_desc(self.x_label.as_str())
-                .y_desc(self.y_label.as_str())
-                .x_label_formatter(&|x| short_number(*x, x1))
-                .label_style(("sans-serif", 12))
-                .draw()
-                .map_err(err)?;
-        } else {
+        let labels = [&self.title, &self.x_label, &self.y_label];
+        let x_ticks = |x: &f64| short_number(*x, x1);
+        let mut chart = line_axes(&plot_area, labels, 60, Some(&x_ticks), text, x0..x1, y0..y1)?;
+        if !text {
             chart.plotting_area().draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK)).map_err(err)?;
         }
         for s in self.series.iter().filter(|s| s.points.len() > 1) {

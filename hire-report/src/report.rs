@@ -31,6 +31,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+use hire_core::{Error, Result};
+
 use crate::curves;
 use crate::fsutil::write_atomic;
 pub use crate::options::{Normalization, ReportOptions};
@@ -38,8 +40,7 @@ use crate::output::{Table, Writer, ci, f, slug};
 use crate::plot::{self, Bar, BarChart, LineChart};
 use crate::runs::{Cand, EnvData, group, scan_runs};
 pub use crate::runs::{Category, RunSummary, classify, load_runs};
-use crate::stats::{self, ScoreMatrix, aggregate_intervals, std_err};
-use crate::{Error, Result};
+use crate::stats::{self, Aggregates, Interval, ScoreMatrix, aggregate_intervals, std_err};
 
 /// What [`write_report`] wrote.
 #[derive(Debug, Clone)]
@@ -179,29 +180,38 @@ fn strategy_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
     for (ci_idx, cat) in ctx.categories.iter().enumerate() {
         let Some((m, nc, nr)) = matrix(ctx.envs, |c| &c.category == cat) else { continue };
         let (p, iv) = aggregate_intervals(&m, ctx.opts.reps, ctx.opts.seed)?;
-        t.rows.push(vec![
-            cat.label(),
-            nc.to_string(),
-            m.num_tasks().to_string(),
-            nr.to_string(),
-            f(p.iqm),
-            ci(iv[0]),
-            f(p.mean),
-            ci(iv[1]),
-            f(p.median),
-            f(p.optimality_gap),
-        ]);
+        let mut row = pooled_cells(cat.label(), &m, nc, nr, &p, &iv);
+        row.extend([ci(iv[1]), f(p.median), f(p.optimality_gap)]);
+        t.rows.push(row);
         bars.push(Bar { label: cat.label(), value: p.iqm, interval: Some(iv[0]), color: ci_idx });
     }
     let mut md = String::from("## Strategy level (IQM of normalised scores)\n\n");
     md.push_str("Each strategy pools its fused candidates (HIRE-2..4); Baseline = single rewards, Extrinsic = no intrinsic reward.\n\n");
     md.push_str(&w.table("strategy-iqm", "Strategy-level IQM", &t)?);
-    w.plot(
-        "strategy-iqm",
-        &BarChart { title: "Strategy-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
-    )?;
-    md.push_str("\n![strategy-level IQM](plots/strategy-iqm.png) ([SVG](plots/strategy-iqm.svg), [CSV](tables/strategy-iqm.csv))\n\n");
+    md.push_str(&iqm_chart(w, "Strategy", "strategy-iqm", "strategy-iqm", bars)?);
     Ok(md)
+}
+
+/// The IQM bar chart `plots/<name>` of a `level` (`Strategy`, `Quantity`) and its Markdown line,
+/// which links the CSV of its table `tables/<table>.csv` too.
+fn iqm_chart(w: &mut Writer, level: &str, name: &str, table: &str, bars: Vec<Bar>) -> Result<String> {
+    let title = format!("{level}-level IQM (95% CI)");
+    w.plot(name, &BarChart { title, x_label: "IQM of normalised score".into(), bars })?;
+    let alt = format!("{}-level IQM", level.to_lowercase());
+    Ok(format!("\n![{alt}](plots/{name}.png) ([SVG](plots/{name}.svg), [CSV](tables/{table}.csv))\n\n"))
+}
+
+/// The cells the strategy and quantity tables share, up to the mean: the group's `label`, its
+/// candidates `nc`, envs and runs `nr`, its IQM with interval, its mean.
+fn pooled_cells(
+    label: String,
+    m: &ScoreMatrix,
+    nc: usize,
+    nr: usize,
+    p: &Aggregates,
+    iv: &[Interval; 4],
+) -> Vec<String> {
+    vec![label, nc.to_string(), m.num_tasks().to_string(), nr.to_string(), f(p.iqm), ci(iv[0]), f(p.mean)]
 }
 
 /// Share of each strategy among the top k candidates of every env.
@@ -271,26 +281,15 @@ fn quantity_section(w: &mut Writer, ctx: &Ctx) -> Result<String> {
             continue;
         };
         let (p, iv) = aggregate_intervals(&m, ctx.opts.reps, ctx.opts.seed)?;
-        t.rows.push(vec![
-            format!("HIRE-{n}"),
-            nc.to_string(),
-            m.num_tasks().to_string(),
-            nr.to_string(),
-            f(p.iqm),
-            ci(iv[0]),
-            f(p.mean),
-            f(p.median),
-        ]);
+        let mut row = pooled_cells(format!("HIRE-{n}"), &m, nc, nr, &p, &iv);
+        row.push(f(p.median));
+        t.rows.push(row);
         bars.push(Bar { label: format!("HIRE-{n}"), value: p.iqm, interval: Some(iv[0]), color: n - 1 });
         groups.push((n, m.flat()));
     }
     let mut md = String::from("## Quantity level (HIRE-1..4 by number of fused rewards)\n\n");
     md.push_str(&w.table("quantity", "Quantity-level IQM", &t)?);
-    w.plot(
-        "quantity-iqm",
-        &BarChart { title: "Quantity-level IQM (95% CI)".into(), x_label: "IQM of normalised score".into(), bars },
-    )?;
-    md.push_str("\n![quantity-level IQM](plots/quantity-iqm.png) ([SVG](plots/quantity-iqm.svg), [CSV](tables/quantity.csv))\n\n");
+    md.push_str(&iqm_chart(w, "Quantity", "quantity-iqm", "quantity", bars)?);
     md.push_str(&quantity_by_strategy(w, ctx, max_arity)?);
     md.push_str(&quantity_cdf(w, &groups)?);
     Ok(md)

@@ -6,12 +6,12 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use hire_core::spec::parse_family;
+use hire_core::{Error, Result};
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::fsutil::write_atomic;
 use crate::options::{Normalization, ReportOptions};
 use crate::stats::{self, std_err};
-use crate::{Error, Result};
 
 /// The `summary.json` that `hire run` writes at the end of a run (and on Ctrl-C).
 ///

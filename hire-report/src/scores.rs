@@ -7,10 +7,10 @@
 
 use std::collections::BTreeMap;
 
+use hire_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::stats::{Aggregates, ScoreMatrix, aggregate_intervals};
-use crate::{Error, Result};
 
 /// Default repetition counts (rliable's profile default and its interval default).
 pub const DEFAULT_REPS: [usize; 2] = [2000, 50000];

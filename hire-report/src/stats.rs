@@ -20,10 +20,9 @@
 //! With an unequal number of runs per task the optimality gap averages over all scores (as
 //! rliable's formula does), while mean and median average task means.
 
+use hire_core::{Error, Result};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-
-use crate::{Error, Result};
 
 /// The four point estimates rliable reports.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -18,11 +18,10 @@ use std::time::Instant;
 
 use hire_core::run::SUMMARY_FILE;
 use hire_core::spec::{Spec, candidates, paper_rewards, parse_family};
-use hire_core::{RunRequest, registry};
+use hire_core::{Error, Result, RunRequest, registry};
 use serde::{Deserialize, Serialize};
 
 use crate::fsutil::write_atomic;
-use crate::{Error, Result};
 
 /// The paper's four strategies, in its order.
 pub const PAPER_STRATEGIES: [&str; 4] = ["S", "P", "C", "M"];

@@ -14,9 +14,13 @@
 //! - the config's shared fields ([`Norms`], [`Network`], [`Training`], flattened into each
 //!   module's config so users still write `icm.lr`), their checks, and config parsing.
 //!
-//! Registration is one `inventory::submit!` of a [`hire_core::RewardEntry`] whose
-//! `default_config` and `build` are [`default_config`] and [`build`] of the module's type.
+//! Registration is one [`register_reward!`](crate::register_reward), an `inventory::submit!` of a
+//! [`hire_core::RewardEntry`] whose `default_config` and `build` are [`default_config`] and
+//! [`build`] of the module's type; [`memory_field!`](crate::memory_field) writes a formula's
+//! [`save`](Formula::save) and [`load`](Formula::load) when its state is one
+//! [`Memory`](crate::common::Memory) field.
 
+use std::marker::PhantomData;
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
@@ -29,7 +33,8 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::common::{
-    ObsNormalizer, check, check_rollout, encoder_kind, latent_for, load_json, parse_config, rng, save_json, update_seed,
+    ObsNormalizer, PairRows, check, check_rollout, encoder_kind, latent_for, load_json, parse_config, rng, save_json,
+    update_seed,
 };
 use crate::nets::{self, Mlp, Trained, load_varmap, save_varmap};
 
@@ -131,6 +136,44 @@ impl Training {
                 (c.to_vec(), mask)
             })
             .collect()
+    }
+}
+
+/// The config of a module that has only the shared fields (ICM, RIDE, RND), its normalisers'
+/// defaults from `D` (ICM's and RND's differ). `D` is a type only: it is not serialised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, bound(deserialize = "D: DefaultNorms"))]
+pub struct TrainedConfig<D> {
+    #[serde(flatten)]
+    pub norms: Norms,
+    #[serde(flatten)]
+    pub net: Network,
+    #[serde(flatten)]
+    pub train: Training,
+    #[serde(skip)]
+    pub defaults: PhantomData<D>,
+}
+
+/// The normalisers a [`TrainedConfig`] starts from.
+pub trait DefaultNorms: Clone + Send + 'static {
+    const NORMS: Norms;
+}
+
+impl<D: DefaultNorms> TrainedConfig<D> {
+    pub fn new(norms: Norms, net: Network, train: Training) -> Self {
+        Self { norms, net, train, defaults: PhantomData }
+    }
+}
+
+impl<D: DefaultNorms> Default for TrainedConfig<D> {
+    fn default() -> Self {
+        Self::new(D::NORMS, Network::default(), Training::default())
+    }
+}
+
+impl<D: DefaultNorms> ModuleConfig for TrainedConfig<D> {
+    fn shared(&self) -> Shared<'_> {
+        Shared::trained(self.norms, &self.net, &self.train)
     }
 }
 
@@ -285,7 +328,7 @@ impl Io<'_> {
 
     /// Normalised `s_t` rows followed by the `s_{t+1}` rows that are not some `s_{t'}`, and each
     /// transition's `s_{t+1}` row (one encoder pass instead of two).
-    pub fn pairs(&self, r: &Rollout) -> (Vec<f32>, Vec<u32>) {
+    pub fn pairs(&self, r: &Rollout) -> PairRows {
         crate::common::prepare_pairs(self.norm, r)
     }
 
@@ -521,6 +564,74 @@ impl<F: Formula> Registered for Module<F> {
     }
 }
 
+/// Registers the reward `$module` (a [`Registered`] type) under its [`Registered::NAME`], as the
+/// crate that invokes it, with [`default_config`] and [`build`]. `code` (a spec letter) and
+/// `paper_order` are given for the paper's rewards only.
+///
+/// ```ignore
+/// hire_rewards::register_reward! {
+///     VisitCount { display: "Count", summary: "visit-count bonus 1/sqrt(N(s))" }
+/// }
+/// ```
+#[macro_export]
+macro_rules! register_reward {
+    ($module:ty {
+        $(code: $code:expr,)?
+        display: $display:expr,
+        summary: $summary:expr
+        $(, paper_order: $order:expr)? $(,)?
+    }) => {
+        $crate::adapter::__private::inventory::submit! {
+            $crate::adapter::__private::RewardEntry {
+                name: <$module as $crate::adapter::Registered>::NAME,
+                code: $crate::adapter::__private::optional(&[$($code)?]),
+                display: $display,
+                summary: $summary,
+                crate_name: env!("CARGO_PKG_NAME"),
+                paper_order: $crate::adapter::__private::optional(&[$($order)?]),
+                default_config: $crate::adapter::default_config::<$module>,
+                build: $crate::adapter::build::<$module>,
+            }
+        }
+    };
+}
+
+/// [`Formula::save`] and [`Formula::load`] for a formula whose own state is its field `$memory`,
+/// a [`Memory`](crate::common::Memory): `memory_field!(counts);` among the items of its
+/// `impl Formula`.
+#[macro_export]
+macro_rules! memory_field {
+    ($memory:ident) => {
+        fn save(
+            &self,
+            dir: &::std::path::Path,
+            io: &$crate::adapter::Io<'_>,
+        ) -> $crate::adapter::__private::Result<()> {
+            $crate::common::Memory::save(&self.$memory, dir, io.dev)
+        }
+
+        fn load(
+            &mut self,
+            dir: &::std::path::Path,
+            io: &$crate::adapter::Io<'_>,
+        ) -> $crate::adapter::__private::Result<()> {
+            $crate::common::Memory::load(&mut self.$memory, dir, io.dev)
+        }
+    };
+}
+
+/// What the macros name, so that a crate invoking them needs no dependency of its own on hire-core.
+#[doc(hidden)]
+pub mod __private {
+    pub use hire_core::{Result, RewardEntry, inventory};
+
+    /// The value of `values` if it has one: an optional field of
+    /// [`register_reward!`](crate::register_reward) (`&[]` when it is left out).
+    pub const fn optional<T: Copy>(values: &[T]) -> Option<T> {
+        if let [v] = values { Some(*v) } else { None }
+    }
+}
+
 /// `RewardEntry::default_config` of `R`.
 pub fn default_config<R: Registered>() -> serde_json::Value {
     serde_json::to_value(R::Config::default()).unwrap_or_default()
@@ -548,6 +659,28 @@ mod tests {
         v["lattent"] = 1.into();
         let e = parse_config::<IcmConfig>("icm", &v).unwrap_err().to_string();
         assert!(e.contains("unknown field `lattent`") && e.contains("`latent`"), "{e}");
+    }
+
+    /// ICM (and RIDE) and RND share one config type; their defaults differ in `obs_norm` only.
+    #[test]
+    fn icm_and_rnd_defaults_keep_their_json() {
+        let shared = |obs_norm: &str| {
+            serde_json::json!({
+                "batch_size": 256,
+                "encoder": "auto",
+                "epochs": 1,
+                "init_gain": std::f64::consts::SQRT_2,
+                "latent": null,
+                "lr": 1e-3,
+                "obs_norm": obs_norm,
+                "rwd_norm": "rms",
+                "update_proportion": 1.0,
+                "weight_init": "orthogonal",
+            })
+        };
+        assert_eq!(default_config::<crate::Icm>(), shared("none"));
+        assert_eq!(default_config::<crate::Ride>(), shared("none"));
+        assert_eq!(default_config::<crate::Rnd>(), shared("rms"));
     }
 
     #[test]

@@ -126,14 +126,23 @@ pub fn check_rollout(name: &str, r: &Rollout, envs: usize, space: &ObsSpace) -> 
     Ok(())
 }
 
-/// Normalised `s_t` rows followed by the `s_{t+1}` rows that differ from `s_{t+1} = obs[t + 1]`,
-/// and where each transition's `s_{t+1}` row is in it.
-pub fn prepare_pairs(norm: &ObsNormalizer, r: &Rollout) -> (Vec<f32>, Vec<u32>) {
+/// A rollout's transitions as rows for one encoder pass: the normalised `s_t` rows followed by the
+/// `s_{t+1}` rows that are not some `s_{t'}`, and where each transition's `s_{t+1}` is among them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairRows {
+    /// The normalised rows, `s_t` of transition `k` at row `k`.
+    pub x: Vec<f32>,
+    /// The row of each transition's `s_{t+1}`.
+    pub next_idx: Vec<u32>,
+}
+
+/// The [`PairRows`] of a rollout: `s_{t+1}` is read off `obs[t + 1]` where the two agree.
+pub fn prepare_pairs(norm: &ObsNormalizer, r: &Rollout) -> PairRows {
     let len = r.obs_len();
     let extra = next_obs_extra_rows(&r.obs, &r.next_obs, r.num_steps, r.num_envs, len);
     let mut x = norm.apply(r.obs.as_ref());
     x.extend(norm.apply(gather_rows(&r.next_obs, len, &extra).as_ref()));
-    (x, next_obs_index(r.num_steps, r.num_envs, &extra))
+    PairRows { x, next_idx: next_obs_index(r.num_steps, r.num_envs, &extra) }
 }
 
 /// Seed of the mini-batch sampler for the `u`-th update (derived, so no RNG state needs saving).
@@ -184,6 +193,14 @@ pub fn with_slice<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
         }
         _ => Err(Error::backend("k-NN memories live on the CPU")),
     }
+}
+
+/// What a reward remembers beside its networks (episodic memories, counts, buffers): saved under
+/// the module's state directory with them. `dev` is the device of the module's tensors.
+pub trait Memory {
+    fn save(&self, dir: &Path, dev: &Device) -> Result<()>;
+    /// Restore what [`save`](Self::save) wrote.
+    fn load(&mut self, dir: &Path, dev: &Device) -> Result<()>;
 }
 
 /// Write a JSON state file.

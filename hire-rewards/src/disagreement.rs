@@ -33,7 +33,7 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
-use crate::common::{check, to_vec};
+use crate::common::{PairRows, check, to_vec};
 use crate::nets::{self, mse};
 
 /// Disagreement configuration.
@@ -134,7 +134,7 @@ impl Formula for Ensemble {
     }
 
     fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Pairs> {
-        let (x, next_idx) = io.pairs(r);
+        let PairRows { x, next_idx } = io.pairs(r);
         let phi = io.encode(&self.embed, &x)?;
         let inputs = Tensor::cat(&[&phi.narrow(0, 0, r.len()).hire()?, &io.one_hot(&r.actions)?], 1).hire()?;
         Ok(Pairs { inputs, targets: io.select(&phi, &next_idx)? })
@@ -163,16 +163,10 @@ impl Formula for Ensemble {
     }
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "disagreement",
-        code: None,
+register_reward! {
+    Disagreement {
         display: "Disagreement",
         summary: "variance of 5 bootstrapped forward models' predictions of a random embedding of s_{t+1}",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: crate::adapter::default_config::<Disagreement>,
-        build: crate::adapter::build::<Disagreement>,
     }
 }
 

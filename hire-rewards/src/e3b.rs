@@ -10,15 +10,13 @@
 //! the first state of a new episode (`episode_start`); the library scores it against the previous
 //! episode. HIRE table: obs RMS, reward RMS.
 
-use std::path::Path;
-
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
-use crate::common::check;
+use crate::common::{PairRows, check};
 use crate::ellipsoid::Ellipsoids;
 use crate::inverse::InverseDynamics;
 
@@ -63,7 +61,7 @@ pub type E3b = Module<Elliptical>;
 
 impl Formula for Elliptical {
     type Config = E3bConfig;
-    type Prepared = (Vec<f32>, Vec<u32>);
+    type Prepared = PairRows;
     const NAME: &'static str = "e3b";
 
     fn build(s: &mut Setup<'_>, cfg: &E3bConfig) -> Result<Self> {
@@ -77,32 +75,22 @@ impl Formula for Elliptical {
         Ok((self.ell.score(&h, &r.episode_start, r.num_steps)?, None))
     }
 
-    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Self::Prepared> {
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<PairRows> {
         Ok(io.pairs(r))
     }
 
-    fn loss(&self, io: &Io<'_>, p: &Self::Prepared, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
+    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
         self.net.loss(io, p, &r.actions, b)
     }
 
-    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.ell.save(dir)
-    }
-
-    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.ell.load(dir)
-    }
+    memory_field!(ell);
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "e3b",
-        code: Some("E"),
+register_reward! {
+    E3b {
+        code: "E",
         display: "E3B",
         summary: "elliptical episodic bonus phi^T C^-1 phi over an inverse-dynamics embedding, per env",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: Some(3),
-        default_config: crate::adapter::default_config::<E3b>,
-        build: crate::adapter::build::<E3b>,
+        paper_order: 3,
     }
 }

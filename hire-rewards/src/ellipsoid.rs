@@ -19,7 +19,7 @@ use candle_core::{CpuStorage, Device, InplaceOp2, Layout, Tensor};
 use hire_core::Result;
 use hire_nn::HireResultExt;
 
-use crate::common::{load_tensors, save_tensors, take_tensor, to_env_major, to_vec};
+use crate::common::{Memory, load_tensors, save_tensors, take_tensor, to_env_major, to_vec};
 
 /// Per-env inverse covariances `P_i` (`N x L x L`), persistent across rollouts.
 #[derive(Debug)]
@@ -35,20 +35,6 @@ impl Ellipsoids {
     pub fn new(envs: usize, dim: usize, lambda: f32, dev: &Device) -> Result<Self> {
         let p = Self::identity(envs, dim, lambda, dev)?;
         Ok(Self { lambda, envs, dim, p })
-    }
-
-    /// Write `ellipsoids.safetensors` under `dir`.
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        save_tensors(&dir.join("ellipsoids.safetensors"), &[("inverse_covariance", &self.p)])
-    }
-
-    /// Restore what [`save`](Self::save) wrote (same shape only).
-    pub fn load(&mut self, dir: &Path) -> Result<()> {
-        let mut t = load_tensors(&dir.join("ellipsoids.safetensors"), self.p.device())?;
-        let p = take_tensor(&mut t, "inverse_covariance", &[self.envs, self.dim, self.dim])?;
-        // Own the storage (the updates write in place).
-        self.p = p.copy().hire()?;
-        Ok(())
     }
 
     fn identity(envs: usize, dim: usize, lambda: f32, dev: &Device) -> Result<Tensor> {
@@ -146,6 +132,22 @@ impl Ellipsoids {
             self.p = (&self.p - delta).hire()?;
         }
         Ok(bonus)
+    }
+}
+
+impl Memory for Ellipsoids {
+    /// Write `ellipsoids.safetensors` under `dir`.
+    fn save(&self, dir: &Path, _: &Device) -> Result<()> {
+        save_tensors(&dir.join("ellipsoids.safetensors"), &[("inverse_covariance", &self.p)])
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same shape only), on the ellipsoids' device.
+    fn load(&mut self, dir: &Path, _: &Device) -> Result<()> {
+        let mut t = load_tensors(&dir.join("ellipsoids.safetensors"), self.p.device())?;
+        let p = take_tensor(&mut t, "inverse_covariance", &[self.envs, self.dim, self.dim])?;
+        // Own the storage (the updates write in place).
+        self.p = p.copy().hire()?;
+        Ok(())
     }
 }
 

@@ -23,7 +23,7 @@ use hire_core::{Error, Result};
 use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::{load_json, load_tensors, save_json, save_tensors, take_tensor, to_vec};
+use crate::common::{Memory, load_json, load_tensors, save_json, save_tensors, take_tensor, to_vec};
 use crate::knn::{k_smallest, row_sq_norms, sq_dist};
 
 /// Kernel constants (library defaults: k 10, xi 0.008, eps 1e-4, c 1e-3, sm 8), flattened into
@@ -105,42 +105,6 @@ impl EpisodicMemory {
         Self { envs, dim, mem: vec![Vec::new(); envs], dist_sum: 0.0, dist_count: 0 }
     }
 
-    /// Write `memory.json` (shape, rows per env, distance mean) and `memory.safetensors` under
-    /// `dir`.
-    pub fn save(&self, dir: &Path, dev: &Device) -> Result<()> {
-        let meta = MemoryMeta {
-            envs: self.envs,
-            dim: self.dim,
-            lens: self.mem.iter().map(|v| v.len() / self.dim.max(1)).collect(),
-            dist_sum: self.dist_sum,
-            dist_count: self.dist_count,
-        };
-        save_json(&dir.join("memory.json"), &meta)?;
-        let rows: usize = meta.lens.iter().sum();
-        let flat: Vec<f32> = self.mem.iter().flatten().copied().collect();
-        let t = Tensor::from_vec(flat, (rows, self.dim), dev).hire()?;
-        save_tensors(&dir.join("memory.safetensors"), &[("memory", &t)])
-    }
-
-    /// Restore what [`save`](Self::save) wrote (same shape only).
-    pub fn load(&mut self, dir: &Path, dev: &Device) -> Result<()> {
-        let meta: MemoryMeta = load_json(&dir.join("memory.json"))?;
-        if meta.envs != self.envs || meta.dim != self.dim || meta.lens.len() != meta.envs {
-            return Err(Error::Invalid("episodic memory was saved with another shape".into()));
-        }
-        let rows: usize = meta.lens.iter().sum();
-        let mut t = load_tensors(&dir.join("memory.safetensors"), dev)?;
-        let flat = to_vec(&take_tensor(&mut t, "memory", &[rows, meta.dim])?)?;
-        let mut off = 0;
-        for (i, &len) in meta.lens.iter().enumerate() {
-            self.mem[i] = flat[off * meta.dim..(off + len) * meta.dim].to_vec();
-            off += len;
-        }
-        self.dist_sum = meta.dist_sum;
-        self.dist_count = meta.dist_count;
-        Ok(())
-    }
-
     /// Raw pseudo-count scores (`T x N`, step-major) of one rollout's embeddings `e`
     /// (`T * N * dim`, step-major), updating the memories and the distance mean.
     pub fn score(&mut self, e: &[f32], episode_start: &[bool], steps: usize, kernel: &Kernel) -> Result<Vec<f32>> {
@@ -219,6 +183,44 @@ impl EpisodicMemory {
         self.dist_sum += sq.iter().map(|&x| x as f64).sum::<f64>();
         self.dist_count += sq.len() as u64;
         Ok(scores)
+    }
+}
+
+impl Memory for EpisodicMemory {
+    /// Write `memory.json` (shape, rows per env, distance mean) and `memory.safetensors` under
+    /// `dir`.
+    fn save(&self, dir: &Path, dev: &Device) -> Result<()> {
+        let meta = MemoryMeta {
+            envs: self.envs,
+            dim: self.dim,
+            lens: self.mem.iter().map(|v| v.len() / self.dim.max(1)).collect(),
+            dist_sum: self.dist_sum,
+            dist_count: self.dist_count,
+        };
+        save_json(&dir.join("memory.json"), &meta)?;
+        let rows: usize = meta.lens.iter().sum();
+        let flat: Vec<f32> = self.mem.iter().flatten().copied().collect();
+        let t = Tensor::from_vec(flat, (rows, self.dim), dev).hire()?;
+        save_tensors(&dir.join("memory.safetensors"), &[("memory", &t)])
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same shape only).
+    fn load(&mut self, dir: &Path, dev: &Device) -> Result<()> {
+        let meta: MemoryMeta = load_json(&dir.join("memory.json"))?;
+        if meta.envs != self.envs || meta.dim != self.dim || meta.lens.len() != meta.envs {
+            return Err(Error::Invalid("episodic memory was saved with another shape".into()));
+        }
+        let rows: usize = meta.lens.iter().sum();
+        let mut t = load_tensors(&dir.join("memory.safetensors"), dev)?;
+        let flat = to_vec(&take_tensor(&mut t, "memory", &[rows, meta.dim])?)?;
+        let mut off = 0;
+        for (i, &len) in meta.lens.iter().enumerate() {
+            self.mem[i] = flat[off * meta.dim..(off + len) * meta.dim].to_vec();
+            off += len;
+        }
+        self.dist_sum = meta.dist_sum;
+        self.dist_count = meta.dist_count;
+        Ok(())
     }
 }
 

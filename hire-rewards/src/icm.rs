@@ -14,38 +14,25 @@ use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
 use hire_nn::{Encoder, HireResultExt};
 use rand::rngs::StdRng;
-use serde::{Deserialize, Serialize};
 
-use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
-use crate::common::to_vec;
+use crate::adapter::{Batch, DefaultNorms, Formula, Io, Loss, Module, Norms, Setup, TrainedConfig};
+use crate::common::{PairRows, to_vec};
 use crate::nets::{Mlp, accuracy, cross_entropy, mse};
 
 /// Rows per FDM pass while scoring.
 const SCORE_CHUNK: usize = 4096;
 
-/// ICM configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct IcmConfig {
-    #[serde(flatten)]
-    pub norms: Norms,
-    #[serde(flatten)]
-    pub net: Network,
-    #[serde(flatten)]
-    pub train: Training,
-}
+/// ICM configuration (defaults: RLeXplore's, except as the README's faithfulness table says):
+/// the shared fields only.
+pub type IcmConfig = TrainedConfig<IcmNorms>;
 
-impl Default for IcmConfig {
-    fn default() -> Self {
-        let norms = Norms::new(ObsNorm::None, RewardNorm::Rms);
-        Self { norms, net: Network::default(), train: Training::default() }
-    }
-}
+/// ICM's default normalisers: observations divided by the space's maximum (obs norm `none`),
+/// reward RMS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IcmNorms;
 
-impl ModuleConfig for IcmConfig {
-    fn shared(&self) -> Shared<'_> {
-        Shared::trained(self.norms, &self.net, &self.train)
-    }
+impl DefaultNorms for IcmNorms {
+    const NORMS: Norms = Norms::new(ObsNorm::None, RewardNorm::Rms);
 }
 
 /// ICM's networks: the embedding `phi` and the inverse and forward dynamics heads.
@@ -59,17 +46,16 @@ pub struct Curiosity {
 pub type Icm = Module<Curiosity>;
 
 impl Curiosity {
-    /// `phi` of the rollout's `s_t` rows followed by the `s_{t+1}` rows that are not among them,
-    /// with the normalised rows and each transition's `s_{t+1}` row (RIDE's embedding too).
-    pub fn embed_pairs(&self, io: &Io<'_>, r: &Rollout) -> Result<(Tensor, (Vec<f32>, Vec<u32>))> {
+    /// `phi` of the rollout's [`PairRows`], with the rows (RIDE's embedding too).
+    pub fn embed_pairs(&self, io: &Io<'_>, r: &Rollout) -> Result<(Tensor, PairRows)> {
         let pairs = io.pairs(r);
-        Ok((io.encode(&self.enc, &pairs.0)?, pairs))
+        Ok((io.encode(&self.enc, &pairs.x)?, pairs))
     }
 }
 
 impl Formula for Curiosity {
     type Config = IcmConfig;
-    type Prepared = (Vec<f32>, Vec<u32>);
+    type Prepared = PairRows;
     const NAME: &'static str = "icm";
 
     fn build(s: &mut Setup<'_>, _cfg: &IcmConfig) -> Result<Self> {
@@ -87,7 +73,7 @@ impl Formula for Curiosity {
         for start in (0..n).step_by(SCORE_CHUNK) {
             let len = SCORE_CHUNK.min(n - start);
             let et = e.narrow(0, start, len).hire()?;
-            let en = io.select(&e, &pairs.1[start..start + len])?;
+            let en = io.select(&e, &pairs.next_idx[start..start + len])?;
             let a = io.one_hot(&r.actions[start..start + len])?;
             let pred = self.fdm.forward(&Tensor::cat(&[&et, &a], 1).hire()?).hire()?;
             out.extend(to_vec(&mse(&pred, &en)?)?);
@@ -99,17 +85,10 @@ impl Formula for Curiosity {
         Ok(io.pairs(r))
     }
 
-    fn loss(
-        &self,
-        io: &Io<'_>,
-        (x, next_idx): &Self::Prepared,
-        r: &Rollout,
-        b: &Batch<'_>,
-        _: &mut StdRng,
-    ) -> Result<Loss> {
+    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
         let n = b.idx.len();
-        let rows: Vec<u32> = b.idx.iter().copied().chain(b.idx.iter().map(|&k| next_idx[k as usize])).collect();
-        let (e, tape) = self.enc.forward_tape(&io.rows(x, &rows)?).hire()?;
+        let rows: Vec<u32> = b.idx.iter().copied().chain(b.idx.iter().map(|&k| p.next_idx[k as usize])).collect();
+        let (e, tape) = self.enc.forward_tape(&io.rows(&p.x, &rows)?).hire()?;
         let (et, en) = (e.narrow(0, 0, n).hire()?, e.narrow(0, n, n).hire()?);
         let acts: Vec<u32> = b.idx.iter().map(|&k| r.actions[k as usize]).collect();
         let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).hire()?).hire()?;
@@ -125,15 +104,11 @@ impl Formula for Curiosity {
     }
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "icm",
-        code: Some("I"),
+register_reward! {
+    Icm {
+        code: "I",
         display: "ICM",
         summary: "curiosity: forward-model error in an inverse-dynamics embedding",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: Some(2),
-        default_config: crate::adapter::default_config::<Icm>,
-        build: crate::adapter::build::<Icm>,
+        paper_order: 2,
     }
 }

@@ -5,6 +5,7 @@ use hire_core::Result;
 use hire_nn::{Encoder, HireResultExt};
 
 use crate::adapter::{Batch, Io, Loss, Setup};
+use crate::common::PairRows;
 use crate::nets::{Mlp, accuracy, cross_entropy};
 
 /// An encoder trained by inverse dynamics: `IDM(phi(s_t), phi(s_{t+1})) -> a_t` (E3B,
@@ -27,18 +28,12 @@ impl InverseDynamics {
         crate::common::to_vec(&io.encode(&self.enc, x)?)
     }
 
-    /// The masked cross-entropy of one mini-batch of transitions whose `s_t` is row `k` of `x`
-    /// and whose `s_{t+1}` is row `next_idx[k]`.
-    pub fn loss(
-        &self,
-        io: &Io<'_>,
-        (x, next_idx): &(Vec<f32>, Vec<u32>),
-        actions: &[u32],
-        b: &Batch<'_>,
-    ) -> Result<Loss> {
+    /// The masked cross-entropy of one mini-batch of transitions whose `s_t` is row `k` of `p.x`
+    /// and whose `s_{t+1}` is row `p.next_idx[k]`.
+    pub fn loss(&self, io: &Io<'_>, p: &PairRows, actions: &[u32], b: &Batch<'_>) -> Result<Loss> {
         let n = b.idx.len();
-        let rows: Vec<u32> = b.idx.iter().copied().chain(b.idx.iter().map(|&k| next_idx[k as usize])).collect();
-        let (e, tape) = self.enc.forward_tape(&io.rows(x, &rows)?).hire()?;
+        let rows: Vec<u32> = b.idx.iter().copied().chain(b.idx.iter().map(|&k| p.next_idx[k as usize])).collect();
+        let (e, tape) = self.enc.forward_tape(&io.rows(&p.x, &rows)?).hire()?;
         let (et, en) = (e.narrow(0, 0, n).hire()?, e.narrow(0, n, n).hire()?);
         let logits = self.idm.forward(&Tensor::cat(&[&et, &en], 1).hire()?).hire()?;
         let acts: Vec<u32> = b.idx.iter().map(|&k| actions[k as usize]).collect();

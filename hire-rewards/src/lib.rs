@@ -26,6 +26,8 @@
 //! `compute` encodes the whole rollout in big batches and walks the memories in matrix form
 //! (see [`ellipsoid`], [`episodic`], [`ring`]).
 
+// `macro_use`: the rewards below invoke `register_reward!` and `memory_field!` by name.
+#[macro_use]
 pub mod adapter;
 pub mod common;
 pub mod disagreement;
@@ -45,7 +47,7 @@ pub mod ring;
 pub mod rnd;
 pub mod visits;
 
-pub use adapter::{Formula, Module, ModuleConfig, Network, Norms, Shared, Training};
+pub use adapter::{DefaultNorms, Formula, Module, ModuleConfig, Network, Norms, Shared, TrainedConfig, Training};
 pub use disagreement::{Disagreement, DisagreementConfig};
 pub use e3b::{E3b, E3bConfig};
 pub use icm::{Icm, IcmConfig};

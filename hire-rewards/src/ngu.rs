@@ -56,11 +56,11 @@ impl NguConfig {
     fn parts(&self, latent: Option<usize>) -> (PseudoCountsConfig, RndConfig) {
         let (norms, net, train) = (self.norms, self.net, self.train);
         let episodic = PseudoCountsConfig { norms, net, kernel: self.kernel, train };
-        let lifelong = RndConfig {
-            norms: Norms { rwd_norm: RewardNorm::None, ..norms },
-            net: Network { latent: net.latent.or(latent), ..net },
+        let lifelong = RndConfig::new(
+            Norms { rwd_norm: RewardNorm::None, ..norms },
+            Network { latent: net.latent.or(latent), ..net },
             train,
-        };
+        );
         (episodic, lifelong)
     }
 
@@ -178,15 +178,11 @@ impl Registered for Ngu {
     }
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "ngu",
-        code: Some("N"),
+register_reward! {
+    Ngu {
+        code: "N",
         display: "NGU",
         summary: "episodic pseudo-count times the clipped lifelong RND factor",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: Some(0),
-        default_config: crate::adapter::default_config::<Ngu>,
-        build: crate::adapter::build::<Ngu>,
+        paper_order: 0,
     }
 }

@@ -19,8 +19,6 @@
 //! `nov(s_{t+1})` come from one pass over the rollout's distinct observations. Defaults: obs RMS
 //! and reward RMS (RND's), latent 128 (512 with the MiniGrid encoder).
 
-use std::path::Path;
-
 use candle_core::Tensor;
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
@@ -29,7 +27,7 @@ use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
-use crate::common::{check, to_vec};
+use crate::common::{PairRows, check, to_vec};
 use crate::nets::mse;
 use crate::visits::EpisodicCounts;
 
@@ -116,7 +114,7 @@ impl Formula for NoveltyDifference {
 
     /// Counts the rollout's visits.
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Rows>)> {
-        let (x, next_idx) = io.pairs(r);
+        let PairRows { x, next_idx } = io.pairs(r);
         let (nov, target) = self.novelty(io, &x)?;
         let visits = self.counts.visit_next(r);
         let out = novelty_difference(&nov, &next_idx, &visits, self.alpha);
@@ -124,7 +122,7 @@ impl Formula for NoveltyDifference {
     }
 
     fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Rows> {
-        let (x, next_idx) = io.pairs(r);
+        let PairRows { x, next_idx } = io.pairs(r);
         let target = io.encode(&self.target, &x)?;
         Ok(Rows { x, next_idx, target })
     }
@@ -137,25 +135,13 @@ impl Formula for NoveltyDifference {
         Loss::named("distillation_loss", loss, tape)
     }
 
-    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.counts.save(dir)
-    }
-
-    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.counts.load(dir)
-    }
+    memory_field!(counts);
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "noveld",
-        code: None,
+register_reward! {
+    NovelD {
         display: "NovelD",
         summary: "max(nov(s') - 0.5 nov(s), 0) on a state's first visit in the episode, nov = RND error",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: crate::adapter::default_config::<NovelD>,
-        build: crate::adapter::build::<NovelD>,
     }
 }
 

@@ -11,14 +11,13 @@
 //! history, instead of the library's 0 (which makes the first rollout's rewards ~1/c = 1000).
 //! Library defaults: obs none, reward RMS, latent 32 (512 with the MiniGrid encoder).
 
-use std::path::Path;
-
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
+use crate::common::PairRows;
 use crate::episodic::{EpisodicMemory, Kernel};
 use crate::inverse::InverseDynamics;
 
@@ -65,7 +64,7 @@ pub type PseudoCounts = Module<EpisodicNovelty>;
 
 impl Formula for EpisodicNovelty {
     type Config = PseudoCountsConfig;
-    type Prepared = (Vec<f32>, Vec<u32>);
+    type Prepared = PairRows;
     const NAME: &'static str = "pseudocounts";
     const LATENT: usize = 32;
 
@@ -80,32 +79,20 @@ impl Formula for EpisodicNovelty {
         Ok((self.memory.score(&e, &r.episode_start, r.num_steps, &self.kernel)?, None))
     }
 
-    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Self::Prepared> {
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<PairRows> {
         Ok(io.pairs(r))
     }
 
-    fn loss(&self, io: &Io<'_>, p: &Self::Prepared, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
+    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
         self.net.loss(io, p, &r.actions, b)
     }
 
-    fn save(&self, dir: &Path, io: &Io<'_>) -> Result<()> {
-        self.memory.save(dir, io.dev)
-    }
-
-    fn load(&mut self, dir: &Path, io: &Io<'_>) -> Result<()> {
-        self.memory.load(dir, io.dev)
-    }
+    memory_field!(memory);
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "pseudocounts",
-        code: None,
+register_reward! {
+    PseudoCounts {
         display: "PseudoCounts",
         summary: "NGU's episodic k-NN kernel pseudo-count over an inverse-dynamics embedding",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: crate::adapter::default_config::<PseudoCounts>,
-        build: crate::adapter::build::<PseudoCounts>,
     }
 }

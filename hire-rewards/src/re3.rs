@@ -12,8 +12,6 @@
 //! own states are in the buffer when it is scored). With obs RMS the embeddings use the statistics
 //! updated by this rollout, so a state's own slot is an exact copy (the library's is approximate).
 
-use std::path::Path;
-
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
 use hire_nn::Encoder;
@@ -84,24 +82,14 @@ impl Formula for StateEntropy {
         Ok((self.ring.score(&emb, &slots, self.k, self.estimator)?, None))
     }
 
-    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.ring.save(dir)
-    }
-
-    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.ring.load(dir)
-    }
+    memory_field!(ring);
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "re3",
-        code: Some("R"),
+register_reward! {
+    Re3 {
+        code: "R",
         display: "RE3",
         summary: "state entropy: k-NN distances of a frozen random encoder's embeddings, per-env buffer",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: Some(1),
-        default_config: crate::adapter::default_config::<Re3>,
-        build: crate::adapter::build::<Re3>,
+        paper_order: 1,
     }
 }

@@ -5,25 +5,27 @@
 //! I_t = ||phi(s_{t+1}) - phi(s_t)||_2 / sqrt(N_ep(s_{t+1}))
 //! ```
 //!
-//! `phi` is ICM's embedding, trained after scoring by inverse and forward dynamics
-//! (`CE(IDM(phi(s_t), phi(s_{t+1})), a_t) + MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`, the
-//! paper's `L_inv + L_fw`); this module reuses ICM's networks and loss ([`Curiosity`]) and its
-//! configuration ([`RideConfig`] is [`IcmConfig`]). `N_ep(s_{t+1})` counts exact observations
-//! within the current episode of the env, reset at episode starts ([`crate::visits`]).
+//! `phi` is ICM's embedding, trained after scoring by ICM's loss, inverse and forward dynamics
+//! weighted 1:1 with the forward target detached (`CE(IDM(phi(s_t), phi(s_{t+1})), a_t) +
+//! MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`); this module reuses ICM's networks and loss
+//! ([`Curiosity`]) and its configuration ([`RideConfig`] is [`IcmConfig`]). The paper trains
+//! `phi` by `L_inv + L_fw`; its official code weights them 0.1 : 10 and lets the forward loss
+//! move `phi(s_{t+1})` too. hire keeps ICM's loss (README, faithfulness table): one embedding
+//! rule for both rewards, and a target the forward loss cannot pull, since a forward loss that
+//! may move both ends shrinks the very distances RIDE rewards (not measured against the official
+//! weighting). `N_ep(s_{t+1})` counts exact observations within the current episode of the env,
+//! reset at episode starts ([`crate::visits`]).
 //!
 //! Choices (README, faithfulness table): the paper's form, the L2 norm of the impact divided by
 //! the square root of exact episodic counts. RLeXplore's RIDE squares the impact (a mean of
-//! squares) and replaces the count with NGU's k-NN pseudo-count. As hire's ICM, the forward loss
-//! does not pull `phi(s_{t+1})` (detached target): a forward loss that may move both ends shrinks
-//! the very distances RIDE rewards. Defaults: ICM's (obs none, reward RMS).
-
-use std::path::Path;
+//! squares) and replaces the count with NGU's k-NN pseudo-count. Defaults: ICM's (obs none,
+//! reward RMS).
 
 use hire_core::{Result, Rollout};
 use rand::rngs::StdRng;
 
 use crate::adapter::{Batch, Formula, Io, Loss, Module, Setup};
-use crate::common::to_vec;
+use crate::common::{PairRows, to_vec};
 use crate::icm::{Curiosity, IcmConfig};
 use crate::knn::sq_dist;
 use crate::visits::EpisodicCounts;
@@ -54,7 +56,7 @@ pub type Ride = Module<Impact>;
 
 impl Formula for Impact {
     type Config = RideConfig;
-    type Prepared = (Vec<f32>, Vec<u32>);
+    type Prepared = PairRows;
     const NAME: &'static str = "ride";
 
     fn build(s: &mut Setup<'_>, cfg: &RideConfig) -> Result<Self> {
@@ -66,36 +68,24 @@ impl Formula for Impact {
         let (e, pairs) = self.embedding.embed_pairs(io, r)?;
         let dim = e.dims()[1];
         let visits = self.counts.visit_next(r);
-        Ok((impact_over_counts(&to_vec(&e)?, dim, &pairs.1, &visits), Some(pairs)))
+        Ok((impact_over_counts(&to_vec(&e)?, dim, &pairs.next_idx, &visits), Some(pairs)))
     }
 
-    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<Self::Prepared> {
+    fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<PairRows> {
         self.embedding.prepare(io, r)
     }
 
-    fn loss(&self, io: &Io<'_>, p: &Self::Prepared, r: &Rollout, b: &Batch<'_>, g: &mut StdRng) -> Result<Loss> {
+    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, g: &mut StdRng) -> Result<Loss> {
         self.embedding.loss(io, p, r, b, g)
     }
 
-    fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.counts.save(dir)
-    }
-
-    fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        self.counts.load(dir)
-    }
+    memory_field!(counts);
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "ride",
-        code: None,
+register_reward! {
+    Ride {
         display: "RIDE",
         summary: "impact ||phi(s') - phi(s)|| / sqrt(N_ep(s')) in an ICM embedding, exact episodic counts",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: crate::adapter::default_config::<Ride>,
-        build: crate::adapter::build::<Ride>,
     }
 }
 

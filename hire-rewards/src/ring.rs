@@ -16,7 +16,9 @@ use hire_core::{Error, Result};
 use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
-use crate::common::{load_json, load_tensors, save_json, save_tensors, take_tensor, to_env_major, to_vec, with_slice};
+use crate::common::{
+    Memory, load_json, load_tensors, save_json, save_tensors, take_tensor, to_env_major, to_vec, with_slice,
+};
 use crate::knn::{k_smallest, sq_dist};
 
 /// How the k-NN distances become a reward.
@@ -57,26 +59,6 @@ impl Ring {
     pub fn new(envs: usize, capacity: usize, dim: usize, dev: &Device) -> Result<Self> {
         let data = Tensor::zeros((envs, capacity, dim), DType::F32, dev).hire()?;
         Ok(Self { meta: RingMeta { envs, capacity, dim, pos: 0, filled: 0, norms: vec![0.0; envs * capacity] }, data })
-    }
-
-    /// Write `ring.json` (the bookkeeping) and `ring.safetensors` (the rows) under `dir`.
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        save_json(&dir.join("ring.json"), &self.meta)?;
-        save_tensors(&dir.join("ring.safetensors"), &[("ring", &self.data)])
-    }
-
-    /// Restore what [`save`](Self::save) wrote (same shape only).
-    pub fn load(&mut self, dir: &Path) -> Result<()> {
-        let meta: RingMeta = load_json(&dir.join("ring.json"))?;
-        let m = &self.meta;
-        if meta.envs != m.envs || meta.capacity != m.capacity || meta.dim != m.dim {
-            return Err(Error::Invalid("re3 state was saved with another shape".into()));
-        }
-        let mut t = load_tensors(&dir.join("ring.safetensors"), self.data.device())?;
-        let data = take_tensor(&mut t, "ring", &[m.envs, m.capacity, m.dim])?;
-        // Own the storage (slice_set writes in place).
-        *self = Ring { meta, data: data.copy().hire()? };
-        Ok(())
     }
 
     /// Write one rollout's step-major embeddings (`T * N * dim`); returns each step's slot
@@ -159,6 +141,28 @@ impl Ring {
             return Err(Error::Invalid(format!("env {i} out of range")));
         }
         with_slice(&self.data, |b| b[i * cap * l..(i * cap + filled) * l].to_vec())
+    }
+}
+
+impl Memory for Ring {
+    /// Write `ring.json` (the bookkeeping) and `ring.safetensors` (the rows) under `dir`.
+    fn save(&self, dir: &Path, _: &Device) -> Result<()> {
+        save_json(&dir.join("ring.json"), &self.meta)?;
+        save_tensors(&dir.join("ring.safetensors"), &[("ring", &self.data)])
+    }
+
+    /// Restore what [`save`](Self::save) wrote (same shape only), on the ring's device.
+    fn load(&mut self, dir: &Path, _: &Device) -> Result<()> {
+        let meta: RingMeta = load_json(&dir.join("ring.json"))?;
+        let m = &self.meta;
+        if meta.envs != m.envs || meta.capacity != m.capacity || meta.dim != m.dim {
+            return Err(Error::Invalid("re3 state was saved with another shape".into()));
+        }
+        let mut t = load_tensors(&dir.join("ring.safetensors"), self.data.device())?;
+        let data = take_tensor(&mut t, "ring", &[m.envs, m.capacity, m.dim])?;
+        // Own the storage (slice_set writes in place).
+        *self = Ring { meta, data: data.copy().hire()? };
+        Ok(())
     }
 }
 

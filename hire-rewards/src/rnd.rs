@@ -14,35 +14,21 @@ use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
 use hire_nn::{Encoder, HireResultExt};
 use rand::rngs::StdRng;
-use serde::{Deserialize, Serialize};
 
-use crate::adapter::{Batch, Formula, Io, Loss, Module, ModuleConfig, Network, Norms, Setup, Shared, Training};
+use crate::adapter::{Batch, DefaultNorms, Formula, Io, Loss, Module, Norms, Setup, TrainedConfig};
 use crate::common::to_vec;
 use crate::nets::mse;
 
-/// RND configuration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct RndConfig {
-    #[serde(flatten)]
-    pub norms: Norms,
-    #[serde(flatten)]
-    pub net: Network,
-    #[serde(flatten)]
-    pub train: Training,
-}
+/// RND configuration: the shared fields only.
+pub type RndConfig = TrainedConfig<RndNorms>;
 
-impl Default for RndConfig {
-    fn default() -> Self {
-        let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
-        Self { norms, net: Network::default(), train: Training::default() }
-    }
-}
+/// RND's default normalisers: observations standardised by running statistics (obs norm `rms`),
+/// reward RMS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RndNorms;
 
-impl ModuleConfig for RndConfig {
-    fn shared(&self) -> Shared<'_> {
-        Shared::trained(self.norms, &self.net, &self.train)
-    }
+impl DefaultNorms for RndNorms {
+    const NORMS: Norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
 }
 
 /// The trained predictor and the frozen random target.
@@ -94,15 +80,6 @@ impl Formula for Distillation {
     }
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "rnd",
-        code: None,
-        display: "RND",
-        summary: "random network distillation error on s_{t+1}",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: crate::adapter::default_config::<Rnd>,
-        build: crate::adapter::build::<Rnd>,
-    }
+register_reward! {
+    Rnd { display: "RND", summary: "random network distillation error on s_{t+1}" }
 }

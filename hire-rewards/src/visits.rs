@@ -14,10 +14,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use candle_core::Device;
 use hire_core::{ObsData, Result, Rollout};
 use serde::{Deserialize, Serialize};
 
-use crate::common::{load_json, save_json};
+use crate::common::{Memory, load_json, save_json};
 
 /// FNV-1a, 64 bits, over a byte stream.
 struct Fnv(u64);
@@ -55,17 +56,6 @@ impl EpisodicCounts {
         Self { counts: vec![BTreeMap::new(); envs] }
     }
 
-    /// Write `counts.json` under `dir`.
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        save_json(&dir.join("counts.json"), self)
-    }
-
-    /// Restore what [`save`](Self::save) wrote.
-    pub fn load(&mut self, dir: &Path) -> Result<()> {
-        *self = load_json(&dir.join("counts.json"))?;
-        Ok(())
-    }
-
     /// `N_ep(s_{t+1})` of every transition of the rollout (`T x N`, step-major), counting each
     /// `s_{t+1}` as it is visited (and an episode's first `s_t` where it starts).
     pub fn visit_next(&mut self, r: &Rollout) -> Vec<u32> {
@@ -87,6 +77,19 @@ impl EpisodicCounts {
             }
         }
         out
+    }
+}
+
+impl Memory for EpisodicCounts {
+    /// Write `counts.json` under `dir`.
+    fn save(&self, dir: &Path, _: &Device) -> Result<()> {
+        save_json(&dir.join("counts.json"), self)
+    }
+
+    /// Restore what [`save`](Self::save) wrote.
+    fn load(&mut self, dir: &Path, _: &Device) -> Result<()> {
+        *self = load_json(&dir.join("counts.json"))?;
+        Ok(())
     }
 }
 

@@ -5,9 +5,9 @@
 //! (`mode = "lifelong"`, one table shared by all envs).
 //!
 //! It shows what a third-party reward writes with hire-rewards' adapter: a config with defaults,
-//! the formula over a rollout, the state the adapter does not know about, and one
-//! `inventory::submit!`. The adapter supplies the reward normaliser, the life cycle, the state
-//! file of the normaliser and the config parsing.
+//! the formula over a rollout, the state the adapter does not know about (a JSON file, with the
+//! adapter's state-file helpers), and one `register_reward!`. The adapter supplies the reward
+//! normaliser, the life cycle, the state file of the normaliser and the config parsing.
 //!
 //! A binary must name this crate (`use hire_count as _;`) or the linker drops the registration.
 
@@ -16,8 +16,9 @@ use std::hash::{Hash, Hasher};
 use std::path::Path;
 
 use hire_core::norm::{ObsNorm, RewardNorm};
-use hire_core::{Error, ObsRef, Result, Rollout};
+use hire_core::{ObsRef, Result, Rollout};
 use hire_rewards::adapter::{Formula, Io, Module, ModuleConfig, Norms, Setup, Shared};
+use hire_rewards::common::{load_json, save_json};
 use serde::{Deserialize, Serialize};
 
 /// Where visits are counted.
@@ -100,29 +101,19 @@ impl Formula for Counts {
     }
 
     fn save(&self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        let path = dir.join("tables.json");
-        let text = serde_json::to_string(&self.tables).map_err(Error::backend)?;
-        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+        save_json(&dir.join("tables.json"), &self.tables)
     }
 
     fn load(&mut self, dir: &Path, _: &Io<'_>) -> Result<()> {
-        let path = dir.join("tables.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        self.tables = serde_json::from_str(&text).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+        self.tables = load_json(&dir.join("tables.json"))?;
         Ok(())
     }
 }
 
-hire_core::inventory::submit! {
-    hire_core::RewardEntry {
-        name: "count",
-        code: None,
+hire_rewards::register_reward! {
+    VisitCount {
         display: "Count",
         summary: "visit-count bonus 1/sqrt(N(s)) over hashed observations (episodic or lifelong)",
-        crate_name: env!("CARGO_PKG_NAME"),
-        paper_order: None,
-        default_config: hire_rewards::adapter::default_config::<VisitCount>,
-        build: hire_rewards::adapter::build::<VisitCount>,
     }
 }
 

@@ -29,7 +29,7 @@ mod copy;
 
 use std::ffi::CString;
 
-use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsData, ObsRef, ObsSpace, Result, VecEnv};
+use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsData, ObsRef, ObsSpace, Result, StepOutcome, VecEnv};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::intern;
@@ -103,15 +103,12 @@ pub struct PyVecEnv {
     final_obs: ObsData,
     /// Whether `final_obs` differs from `obs` (some episode ended and its last frame is known).
     final_differs: bool,
-    rewards: Vec<f32>,
+    out: StepOutcome,
     raw_rewards: Vec<f32>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    /// Envs reset within the last step (their episode is in `finished`).
+    /// Envs reset within the last step (their episode is in `out.finished`).
     ended: Vec<bool>,
     success: Vec<bool>,
     lives: Vec<i32>,
-    finished: Vec<EpisodeStats>,
     ep_return: Vec<f64>,
     ep_length: Vec<u64>,
 }
@@ -175,14 +172,11 @@ impl PyVecEnv {
             final_obs: ObsData::zeros(obs_space.dtype, len),
             final_differs: false,
             obs_space,
-            rewards: vec![0.0; n],
+            out: StepOutcome::new(n),
             raw_rewards: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
             ended: vec![false; n],
             success: vec![false; n],
             lives: vec![0; n],
-            finished: Vec::new(),
             ep_return: vec![0.0; n],
             ep_length: vec![0; n],
         })
@@ -242,8 +236,8 @@ impl PyVecEnv {
                 copy::f32s_into(&out.get_item(0)?, &mut self.raw_rewards)?;
                 let first: PyReadonlyArray1<bool> = out.get_item(2)?.extract()?;
                 copy::same_len_into(first.as_slice()?, &mut self.ended)?;
-                self.terminated.copy_from_slice(&self.ended);
-                self.truncated.fill(false);
+                self.out.terminated.copy_from_slice(&self.ended);
+                self.out.truncated.fill(false);
                 if self.ended.contains(&true) {
                     self.procgen_success(py)?;
                 }
@@ -258,10 +252,10 @@ impl PyVecEnv {
                 copy::f32s_into(&out.get_item(1)?, &mut self.raw_rewards)?;
                 let term: PyReadonlyArray1<bool> = out.get_item(2)?.extract()?;
                 let trunc: PyReadonlyArray1<bool> = out.get_item(3)?.extract()?;
-                copy::same_len_into(term.as_slice()?, &mut self.terminated)?;
-                copy::same_len_into(trunc.as_slice()?, &mut self.truncated)?;
+                copy::same_len_into(term.as_slice()?, &mut self.out.terminated)?;
+                copy::same_len_into(trunc.as_slice()?, &mut self.out.truncated)?;
                 for i in 0..self.num_envs {
-                    self.ended[i] = self.terminated[i] || self.truncated[i];
+                    self.ended[i] = self.out.terminated[i] || self.out.truncated[i];
                 }
                 let info = out.get_item(4)?.cast_into::<PyDict>()?;
                 if self.backend == Backend::Ale {
@@ -273,7 +267,7 @@ impl PyVecEnv {
                         for i in 0..self.num_envs {
                             // Episodic life (baselines' EpisodicLifeEnv): a lost life ends the
                             // learner's episode; only a real game over resets.
-                            self.terminated[i] |= !self.ended[i] && lives[i] < self.lives[i];
+                            self.out.terminated[i] |= !self.ended[i] && lives[i] < self.lives[i];
                         }
                     }
                     copy::same_len_into(lives, &mut self.lives)?;
@@ -327,15 +321,15 @@ impl PyVecEnv {
 
     /// Rewards, clipping and episode statistics from what `step_py` read.
     fn account(&mut self) {
-        self.finished.clear();
+        self.out.finished.clear();
         for i in 0..self.num_envs {
             let r = self.raw_rewards[i];
             self.ep_return[i] += f64::from(r);
             self.ep_length[i] += 1;
             // Atari training rewards are clipped to their sign; episode scores stay raw.
-            self.rewards[i] = if self.training { clip(r) } else { r };
+            self.out.rewards[i] = if self.training { clip(r) } else { r };
             if self.ended[i] {
-                self.finished.push(EpisodeStats {
+                self.out.finished.push(EpisodeStats {
                     env: i,
                     ret: self.ep_return[i],
                     length: self.ep_length[i],
@@ -376,10 +370,7 @@ impl VecEnv for PyVecEnv {
         let r = Python::attach(|py| self.reset_py(py, seed));
         r.map_err(|e| env_error(&self.id, e))?;
         self.final_differs = false;
-        self.rewards.fill(0.0);
-        self.terminated.fill(false);
-        self.truncated.fill(false);
-        self.finished.clear();
+        self.out.clear();
         self.ep_return.fill(0.0);
         self.ep_length.fill(0);
         Ok(())
@@ -406,20 +397,8 @@ impl VecEnv for PyVecEnv {
         if self.final_differs { self.final_obs.as_ref() } else { self.obs.as_ref() }
     }
 
-    fn rewards(&self) -> &[f32] {
-        &self.rewards
-    }
-
-    fn terminated(&self) -> &[bool] {
-        &self.terminated
-    }
-
-    fn truncated(&self) -> &[bool] {
-        &self.truncated
-    }
-
-    fn finished(&self) -> &[EpisodeStats] {
-        &self.finished
+    fn outcome(&self) -> &StepOutcome {
+        &self.out
     }
 }
 

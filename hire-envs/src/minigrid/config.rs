@@ -489,11 +489,6 @@ impl EnvConfig {
         let id = format!("MiniGrid-{name}-v{}", if v1 { 1 } else { 0 });
         EnvConfig { id, family, width: w, height: h, max_steps, see_through_walls: see, n_actions }
     }
-
-    /// The registry family name (`"KeyCorridor"`, ...).
-    pub fn family_name(&self) -> &'static str {
-        family_name_of(&self.id).unwrap_or("MiniGrid")
-    }
 }
 
 /// The id's name part, between `MiniGrid-` and the version (`KeyCorridorS10R7`).

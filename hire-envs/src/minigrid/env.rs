@@ -589,44 +589,6 @@ impl MiniGridEnv {
         self.mission.clear();
         let _ = self.mission.write_fmt(args);
     }
-
-    /// MiniGrid's `pprint_grid`-style text picture (for debugging and error messages).
-    pub fn ascii(&self) -> String {
-        let mut s = String::new();
-        for y in 0..self.cfg.height {
-            for x in 0..self.cfg.width {
-                if (x, y) == (self.ax, self.ay) {
-                    s.push_str([">>", "VV", "<<", "^^"][self.dir as usize & 3]);
-                    continue;
-                }
-                let [t, c, st] = self.cell_encoding(x, y);
-                let cc = obj::COLOR_NAMES[c as usize].chars().next().unwrap_or('?').to_ascii_uppercase();
-                match t {
-                    ty::EMPTY => s.push_str("  "),
-                    ty::DOOR if st == obj::state::OPEN => s.push_str("__"),
-                    ty::DOOR if st == obj::state::LOCKED => {
-                        s.push('L');
-                        s.push(cc)
-                    }
-                    _ => {
-                        s.push(match t {
-                            ty::WALL => 'W',
-                            ty::FLOOR => 'F',
-                            ty::DOOR => 'D',
-                            ty::KEY => 'K',
-                            ty::BALL => 'A',
-                            ty::BOX => 'B',
-                            ty::GOAL => 'G',
-                            _ => 'V',
-                        });
-                        s.push(cc);
-                    }
-                }
-            }
-            s.push('\n');
-        }
-        s
-    }
 }
 
 /// MiniGrid's `Grid.process_vis` on the rotated view (agent at (3, 6) looking to vy = 0): rows

@@ -1,6 +1,6 @@
 //! `N` MiniGrid envs behind [`hire_core::VecEnv`], and their registration.
 
-use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, VecEnv};
+use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, StepOutcome, VecEnv};
 
 use super::config::{self, Family};
 use super::coverage::Visits;
@@ -20,10 +20,7 @@ pub struct MiniGridVec {
     obs_len: usize,
     obs: Vec<u8>,
     final_obs: Vec<u8>,
-    rewards: Vec<f32>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    finished: Vec<EpisodeStats>,
+    out: StepOutcome,
     ep_ret: Vec<f64>,
     ep_len: Vec<u64>,
     /// What each env's current episode has covered (reported with the finished episode).
@@ -53,10 +50,7 @@ impl MiniGridVec {
             obs_len,
             obs: vec![0; num_envs * obs_len],
             final_obs: vec![0; num_envs * obs_len],
-            rewards: vec![0.0; num_envs],
-            terminated: vec![false; num_envs],
-            truncated: vec![false; num_envs],
-            finished: Vec::with_capacity(num_envs),
+            out: StepOutcome::new(num_envs),
             ep_ret: vec![0.0; num_envs],
             ep_len: vec![0; num_envs],
             visits: vec![Visits::default(); num_envs],
@@ -93,12 +87,9 @@ impl VecEnv for MiniGridVec {
             self.visits[i].start(env);
         }
         self.final_obs.copy_from_slice(&self.obs);
-        self.rewards.fill(0.0);
-        self.terminated.fill(false);
-        self.truncated.fill(false);
+        self.out.clear();
         self.ep_ret.fill(0.0);
         self.ep_len.fill(0);
-        self.finished.clear();
         Ok(())
     }
 
@@ -111,20 +102,20 @@ impl VecEnv for MiniGridVec {
         {
             return Err(Error::Env(format!("step: invalid action {a} (valid: 0..7)")));
         }
-        self.finished.clear();
+        self.out.finished.clear();
         let n = self.obs_len;
         for (i, env) in self.envs.iter_mut().enumerate() {
             let r = env.step_core(actions[i])?;
             let (obs, fin) = (&mut self.obs[i * n..(i + 1) * n], &mut self.final_obs[i * n..(i + 1) * n]);
             env.write_obs(fin);
-            self.rewards[i] = r.reward as f32;
-            self.terminated[i] = r.terminated;
-            self.truncated[i] = r.truncated;
+            self.out.rewards[i] = r.reward as f32;
+            self.out.terminated[i] = r.terminated;
+            self.out.truncated[i] = r.truncated;
             self.ep_ret[i] += r.reward;
             self.ep_len[i] += 1;
             self.visits[i].record(env);
             if r.terminated || r.truncated {
-                self.finished.push(EpisodeStats {
+                self.out.finished.push(EpisodeStats {
                     env: i,
                     ret: self.ep_ret[i],
                     length: self.ep_len[i],
@@ -151,20 +142,8 @@ impl VecEnv for MiniGridVec {
         ObsRef::U8(&self.final_obs)
     }
 
-    fn rewards(&self) -> &[f32] {
-        &self.rewards
-    }
-
-    fn terminated(&self) -> &[bool] {
-        &self.terminated
-    }
-
-    fn truncated(&self) -> &[bool] {
-        &self.truncated
-    }
-
-    fn finished(&self) -> &[EpisodeStats] {
-        &self.finished
+    fn outcome(&self) -> &StepOutcome {
+        &self.out
     }
 
     fn render(&self, env: usize, tile: usize) -> Option<(usize, usize, Vec<u8>)> {

@@ -1,6 +1,6 @@
 //! The activations of the tape's layers and their loops: `act(y + bias)` forward and `act'(y)`
-//! backward in plain f32 code the compiler vectorises (the AVX-512 entry points that run these
-//! loops 16 lanes wide are in [`super::gemm`], with the tape's other `unsafe`).
+//! backward in plain f32 code the compiler vectorises (the AVX-512 and AVX2 entry points that run
+//! these loops 16 and 8 lanes wide are in [`super::gemm`]).
 
 /// Activation after a layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

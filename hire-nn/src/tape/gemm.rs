@@ -1,6 +1,6 @@
 //! The tape's raw kernels, and with them every `unsafe` of the tape: GEMM through the `gemm`
 //! crate's raw strided pointers (operand bounds checked first), writing into a vector's spare
-//! capacity, and the AVX-512 entry points of the activation loops of [`super::activations`]
+//! capacity, and the AVX-512 and AVX2 entry points of the activation loops of [`super::activations`]
 //! (taken only after runtime detection). The one exception: the callers of [`set_len_written`]
 //! (here, and `chain.rs`'s `dense_forward`) vouch for its precondition, each in a local `unsafe`
 //! block.
@@ -270,7 +270,7 @@ fn act_backward_avx2(g: &mut [f32], y: &[f32], act: Act, cols: usize) -> Vec<f32
 }
 
 #[cfg(test)]
-pub(super) mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// `len` test values in [-1, 1] from a xorshift stream (shared with `conv`'s tests).

@@ -104,7 +104,7 @@ struct Saved {
 ///
 /// The window's taps are visited in row-major order and each channel keeps the first maximum,
 /// as [`max_pool_reference`] does; the channel loop is branch-free so that it runs in SIMD lanes
-/// (the scalar loop was a tenth of a Procgen update). A large batch is done in two halves of
+/// (a scalar loop would be a tenth of a Procgen update). A large batch is done in two halves of
 /// images ([`hire_nn::par::join`](crate::par::join)), which write disjoint outputs.
 fn max_pool(x: &[f32], batch: usize, h: usize, w: usize, c: usize, y: &mut [f32], arg: Option<&mut [u32]>) {
     max_pool_from(x, 0, batch, h, w, c, y, arg);

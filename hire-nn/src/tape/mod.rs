@@ -20,8 +20,8 @@
 //!
 //! The files (private modules): `chain` (plain stacks: forward, saved values, backward), `graph`
 //! (IMPALA), `conv` (convolutions block by block, in cache), `activations` (the fused bias +
-//! activation loops), `gemm` (the GEMM calls and every `unsafe` of the tape), `pool` (reusable
-//! buffers).
+//! activation loops), `gemm` (the GEMM calls and the SIMD entry points of the activation loops:
+//! every `unsafe` of the tape but one block in `chain`), `pool` (reusable buffers).
 
 use std::sync::Arc;
 

@@ -1,32 +1,18 @@
-//! One PPO update, in the order of CleanRL's ppo.py: rollout, (intrinsic rewards), GAE, epochs of
-//! shuffled minibatches, metrics; plus the warm-up before the first and acting for evaluation.
+//! One PPO update, in the order of CleanRL's ppo.py ([`Trainer::update`]): rollout, intrinsic
+//! rewards, GAE, epochs of shuffled minibatches, metrics; plus the warm-up before the first and
+//! acting for evaluation.
 
-use std::collections::VecDeque;
 use std::ops::ControlFlow;
-use std::sync::Mutex;
 use std::time::Instant;
 
-use candle_core::Tensor;
-
+use super::learner::{Learner, beside};
 use super::state::Trainer;
 use crate::agent::{argmax, sample_categorical};
 use crate::config::{IntNorm, RewardMode};
 use crate::gae::{GaeInput, gae, next_values};
-use crate::loss::{LossCoefs, LossInput, LossStats, normalize_advantages, ppo_loss};
+use crate::loss::LossStats;
 use crate::metrics::{ComponentMetric, MetricsRecord, Timing};
-use hire_core::hybrid::HookOutput;
-use hire_core::{Error, ObsData, ObsRef, Result, RewardHook, Rollout, Transition, UpdateJob};
-use hire_nn::HireResultExt;
-
-/// One minibatch of rollout rows, as the loss takes it.
-struct Minibatch {
-    obs: Tensor,
-    actions: Tensor,
-    old_logp: Tensor,
-    advantages: Tensor,
-    returns: Tensor,
-    old_values: Tensor,
-}
+use hire_core::{Error, ObsData, ObsRef, Result, RewardMatrix};
 
 /// One reward stream of the critic (one value head): rewards `T x N`, discount, whether its
 /// returns end with the episode, and its weight in the policy's advantage.
@@ -35,6 +21,12 @@ struct Stream {
     gamma: f32,
     episodic: bool,
     weight: f32,
+}
+
+/// What the epochs leave for the metrics: mean loss statistics and grad norm over minibatches.
+struct Fit {
+    stats: LossStats,
+    grad_norm: f32,
 }
 
 impl Trainer {
@@ -124,90 +116,78 @@ impl Trainer {
         }
         let t_all = Instant::now();
         let mut time = Timing::default();
-        let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
         let u = self.st.update;
-
-        // Learning-rate annealing, as CleanRL: frac = 1 - (iteration - 1) / num_iterations.
-        let lr = if self.cfg.anneal_lr {
-            let done = u.saturating_sub(self.st.phase_start_update) as f64;
-            self.cfg.lr * (1.0 - done / self.st.phase_updates as f64).max(0.0)
-        } else {
-            self.cfg.lr
-        };
+        let lr = self.annealed_lr();
         self.opt.set_lr(lr);
         let beta = self.cfg.beta(u);
         let use_hook = self.uses_hook();
         self.rollout.update = u;
-        self.rollout.t0 = u * t_len as u64;
+        self.rollout.t0 = u * self.cfg.num_steps as u64;
 
-        // ---- Rollout: one batched forward over the envs per step.
+        // ---- Rollout: `num_steps` env steps, one batched policy forward per step.
         self.rollout_steps(use_hook, &mut time)?;
 
-        // ---- Intrinsic rewards, computed by the hook on the finished rollout.
-        let (mut fused, components) = if use_hook {
-            let out = self.hook.compute(&self.rollout)?;
-            time.reward_compute_s = out.compute_s;
-            if out.fused.steps != t_len || out.fused.envs != n {
-                return Err(Error::Invalid(format!(
-                    "reward hook returned {}x{}, expected {t_len}x{n}",
-                    out.fused.steps, out.fused.envs
-                )));
-            }
-            if !out.fused.is_finite() {
-                return Err(Error::NonFinite("fused intrinsic reward".into()));
-            }
-            let comps = out
-                .components
-                .iter()
-                .map(|c| ComponentMetric { name: c.name.clone(), mean: c.mean, std: c.std })
-                .collect();
-            (Some(out.fused), comps)
-        } else {
-            (None, Vec::new())
-        };
-
+        // ---- Intrinsic rewards: the hook's fused `f(I)` over the finished rollout.
+        let (mut fused, components) = if use_hook { self.intrinsic_rewards(&mut time)? } else { (None, Vec::new()) };
         let intrinsic_mean = fused.as_ref().map(|f| f.mean()).unwrap_or(0.0);
-        let tp = Instant::now();
+
+        // ---- GAE per value head, on `ext_scale * E` and `beta_u * f(I)` (`streams`).
+        let t_gae = Instant::now();
         if let Some(f) = fused.as_mut() {
             self.scale_intrinsic(&mut f.data);
         }
         let (advantages, returns) = self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
-        let gae_s = tp.elapsed().as_secs_f64();
+        let gae_s = t_gae.elapsed().as_secs_f64();
 
-        // ---- PPO epochs over shuffled minibatches, beside the reward modules' training.
-        let (stats, grad_norm, ppo_s, update_s) = self.optimise_beside_hook(use_hook, &advantages, &returns)?;
-        (time.ppo_s, time.reward_update_s) = (gae_s + ppo_s, update_s);
+        // ---- Epochs of shuffled minibatches, while the other workers train the reward modules
+        // on the same rollout (`beside`). Each side is lent what it needs: the hook's jobs their
+        // modules and the rollout, PPO the agent, its optimiser, the shuffle RNG and the rollout.
+        let Trainer { cfg, hook, agent, opt, st, rollout, logp, values, .. } = self;
+        let (cfg, rollout) = (&*cfg, &*rollout);
+        let jobs = if use_hook { hook.update_jobs(rollout) } else { Vec::new() };
+        let coefs = cfg.loss_coefs();
+        let mut learner = Learner { cfg, agent, opt, mode: st.mode, rollout, logp, values, coefs };
+        let rng = &mut st.rng;
+        let epochs = || -> Result<Fit> {
+            let mut inds: Vec<usize> = (0..cfg.batch_size()).collect();
+            let (mut sum, mut grad_sum, mut count) = (LossStats::default(), 0f32, 0usize);
+            for _epoch in 0..cfg.update_epochs {
+                rng.shuffle(&mut inds);
+                let (mut epoch_kl, mut epoch_n) = (0f32, 0usize);
+                for rows in inds.chunks(cfg.minibatch_size) {
+                    let (s, grad_norm) = learner.minibatch_step(rows, &advantages, &returns)?;
+                    sum.add(&s);
+                    grad_sum += grad_norm;
+                    count += 1;
+                    epoch_kl += s.approx_kl;
+                    epoch_n += 1;
+                }
+                // CleanRL's early stop, checked after each epoch.
+                if cfg.target_kl > 0.0 && (epoch_kl / epoch_n.max(1) as f32) as f64 > cfg.target_kl {
+                    break;
+                }
+            }
+            let c = count.max(1) as f32;
+            Ok(Fit { stats: sum.divided(c), grad_norm: grad_sum / c })
+        };
+        let (fit, ppo_s, hook_s) = beside(jobs, cfg.resolved_threads(), epochs)?;
+        (time.ppo_s, time.reward_update_s) = (gae_s + ppo_s, hook_s);
 
-        let ev = explained_variance(&self.values, &returns, heads);
-        let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
-        let (explore_cells, explore_states) = self.st.episodes.coverage();
+        // ---- Metrics of the update.
+        let ev = explained_variance(&self.values, &returns, self.agent.heads());
         self.st.update += 1;
         time.total_s = t_all.elapsed().as_secs_f64();
-        Ok(MetricsRecord {
-            update: u,
-            global_step: self.st.global_step,
-            phase: self.st.phase,
-            sps: (t_len * n) as f64 / time.total_s.max(1e-9),
-            episodes: self.st.episodes.total,
-            return_mean,
-            return_median,
-            success_rate,
-            length_mean,
-            explore_cells,
-            explore_states,
-            policy_loss: stats.policy_loss,
-            value_loss: stats.value_loss,
-            entropy: stats.entropy,
-            approx_kl: stats.approx_kl,
-            clip_frac: stats.clip_frac,
-            explained_variance: ev,
-            grad_norm,
-            lr,
-            beta,
-            intrinsic_mean,
-            components,
-            time,
-        })
+        Ok(self.record(u, lr, beta, fit, ev, intrinsic_mean, components, time))
+    }
+
+    /// The learning rate of this update: annealed linearly over the phase when `anneal_lr`, as
+    /// CleanRL's `frac = 1 - (iteration - 1) / num_iterations`.
+    fn annealed_lr(&self) -> f64 {
+        if !self.cfg.anneal_lr {
+            return self.cfg.lr;
+        }
+        let done = self.st.update.saturating_sub(self.st.phase_start_update) as f64;
+        self.cfg.lr * (1.0 - done / self.st.phase_updates as f64).max(0.0)
     }
 
     /// `num_steps` env steps into the rollout buffers: one batched policy forward per step,
@@ -257,6 +237,26 @@ impl Trainer {
             self.st.global_step += n as u64;
         }
         Ok(())
+    }
+
+    /// The hook's fused intrinsic reward over the finished rollout, checked for its shape and for
+    /// non-finite values, and each component's statistics for the metrics.
+    fn intrinsic_rewards(&mut self, time: &mut Timing) -> Result<(Option<RewardMatrix>, Vec<ComponentMetric>)> {
+        let (t_len, n) = (self.cfg.num_steps, self.cfg.num_envs);
+        let out = self.hook.compute(&self.rollout)?;
+        time.reward_compute_s = out.compute_s;
+        if out.fused.steps != t_len || out.fused.envs != n {
+            return Err(Error::Invalid(format!(
+                "reward hook returned {}x{}, expected {t_len}x{n}",
+                out.fused.steps, out.fused.envs
+            )));
+        }
+        if !out.fused.is_finite() {
+            return Err(Error::NonFinite("fused intrinsic reward".into()));
+        }
+        let comps =
+            out.components.iter().map(|c| ComponentMetric { name: c.name.clone(), mean: c.mean, std: c.std }).collect();
+        Ok((Some(out.fused), comps))
     }
 
     /// Two-head mixing's scale of `f(I)` before `beta` (`int_norm`): divided in place by the
@@ -353,173 +353,45 @@ impl Trainer {
         Ok((adv, ret))
     }
 
-    /// The PPO update and the hook's training on the same rollout. With more than one thread the
-    /// hook's jobs (a module, or a part of one, each) go to the other workers, longest first,
-    /// and this thread joins them once PPO is done; with one, this thread runs them before PPO. They share
-    /// nothing (the hook reads the rollout, PPO its own buffers), so the result is the same
-    /// either way. Returns the loss statistics, the grad norm, and the seconds of PPO and of the
-    /// hook's jobs (summed over threads).
-    fn optimise_beside_hook(
-        &mut self,
-        use_hook: bool,
-        advantages: &[f32],
-        returns: &[f32],
-    ) -> Result<(LossStats, f32, f64, f64)> {
-        let empty = Rollout::new(0, 0, self.rollout.obs_space.clone(), self.rollout.action_space);
-        let rollout = std::mem::replace(&mut self.rollout, empty);
-        let mut hook = std::mem::replace(&mut self.hook, Box::new(Detached));
-        let threads = self.cfg.resolved_threads();
-        let mut run_ppo = || -> Result<(LossStats, f32, f64)> {
-            let t = Instant::now();
-            let (stats, grad_norm) = self.optimise(&rollout, advantages, returns)?;
-            Ok((stats, grad_norm, t.elapsed().as_secs_f64()))
-        };
-        // One queue of the hook's jobs either way: with more threads the other workers take them
-        // while PPO runs, and this thread joins in after; with one, this thread runs them first.
-        // This runs on a worker of the trainer's pool (`update`), so the helpers are pool tasks
-        // too: a worker whose queue ran dry takes halves of PPO's GEMMs (`hire_nn::par`) instead
-        // of a third thread competing for two cores.
-        let (ppo, hook_s) = {
-            let jobs = if use_hook { hook.update_jobs(&rollout) } else { Vec::new() };
-            let queue = Mutex::new(VecDeque::from(jobs));
-            if threads > 1 && use_hook {
-                let helpers: Vec<Mutex<Result<f64>>> = (1..threads).map(|_| Mutex::new(Ok(0.0))).collect();
-                let (p, mine) = rayon::scope(|s| {
-                    for h in &helpers {
-                        let queue = &queue;
-                        s.spawn(move |_| *lock(h) = run_jobs(queue));
-                    }
-                    let p = run_ppo();
-                    let mine = if p.is_ok() { run_jobs(&queue) } else { Ok(0.0) };
-                    (p, mine)
-                });
-                let busy = helpers.into_iter().try_fold(mine?, |a, h| {
-                    let theirs = h.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
-                    Ok::<f64, Error>(a + theirs?)
-                });
-                (p, busy)
-            } else {
-                let u = run_jobs(&queue);
-                (run_ppo(), u)
-            }
-        };
-        self.rollout = rollout;
-        self.hook = hook;
-        let ((stats, grad_norm, ppo_s), hook_s) = (ppo?, hook_s?);
-        Ok((stats, grad_norm, ppo_s, hook_s))
-    }
-
-    /// `update_epochs` passes of shuffled minibatches; mean loss statistics and grad norm.
-    fn optimise(&mut self, r: &Rollout, advantages: &[f32], returns: &[f32]) -> Result<(LossStats, f32)> {
-        let b = self.cfg.batch_size();
-        let mb = self.cfg.minibatch_size;
-        let coefs = LossCoefs {
-            clip_coef: self.cfg.clip_coef,
-            // Value clipping: the extrinsic head only (a second, intrinsic head is unclipped).
-            clip_vloss: self.cfg.clip_vloss,
-            vf_clip: self.cfg.vf_clip,
-            clipped_heads: 1,
-            ent_coef: self.cfg.ent_coef,
-            vf_coef: self.cfg.vf_coef,
-        };
-        let mut inds: Vec<usize> = (0..b).collect();
-        let (mut sum, mut grad_sum, mut count) = (LossStats::default(), 0f32, 0usize);
-        for _epoch in 0..self.cfg.update_epochs {
-            self.st.rng.shuffle(&mut inds);
-            let mut epoch_kl = 0f32;
-            let mut epoch_n = 0usize;
-            for chunk in inds.chunks(mb) {
-                let (s, gn) = self.minibatch_step(r, chunk, advantages, returns, &coefs)?;
-                sum.add(&s);
-                grad_sum += gn;
-                count += 1;
-                epoch_kl += s.approx_kl;
-                epoch_n += 1;
-            }
-            // CleanRL's early stop, checked after each epoch.
-            if self.cfg.target_kl > 0.0 && (epoch_kl / epoch_n.max(1) as f32) as f64 > self.cfg.target_kl {
-                break;
-            }
+    /// The update's metrics record (the episode window and coverage as of now).
+    fn record(
+        &self,
+        update: u64,
+        lr: f64,
+        beta: f64,
+        fit: Fit,
+        explained_variance: f32,
+        intrinsic_mean: f32,
+        components: Vec<ComponentMetric>,
+        time: Timing,
+    ) -> MetricsRecord {
+        let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
+        let (explore_cells, explore_states) = self.st.episodes.coverage();
+        MetricsRecord {
+            update,
+            global_step: self.st.global_step,
+            phase: self.st.phase,
+            sps: (self.cfg.num_steps * self.cfg.num_envs) as f64 / time.total_s.max(1e-9),
+            episodes: self.st.episodes.total,
+            return_mean,
+            return_median,
+            success_rate,
+            length_mean,
+            explore_cells,
+            explore_states,
+            policy_loss: fit.stats.policy_loss,
+            value_loss: fit.stats.value_loss,
+            entropy: fit.stats.entropy,
+            approx_kl: fit.stats.approx_kl,
+            clip_frac: fit.stats.clip_frac,
+            explained_variance,
+            grad_norm: fit.grad_norm,
+            lr,
+            beta,
+            intrinsic_mean,
+            components,
+            time,
         }
-        let c = count.max(1) as f32;
-        Ok((sum.divided(c), grad_sum / c))
-    }
-
-    /// One minibatch: the loss, its gradients in micro-batches of `micro_batch_size` rows (each
-    /// part's loss weighted by its share, so the summed gradients are the minibatch's), global
-    /// gradient-norm clipping, one Adam step. Returns the loss statistics and the grad norm.
-    fn minibatch_step(
-        &mut self,
-        r: &Rollout,
-        rows: &[usize],
-        advantages: &[f32],
-        returns: &[f32],
-        coefs: &LossCoefs,
-    ) -> Result<(LossStats, f32)> {
-        // Advantage normalisation per minibatch, as CleanRL's ppo.py, where the policy follows
-        // one signal (`PpoConfig::normalises_advantages`).
-        let mut adv: Vec<f32> = rows.iter().map(|&k| advantages[k]).collect();
-        if self.cfg.normalises_advantages(self.agent.heads(), self.st.mode) {
-            normalize_advantages(&mut adv);
-        }
-        let micro = match self.cfg.micro_batch_size {
-            0 => rows.len(),
-            m => m.min(rows.len()),
-        };
-        let (mut grads, mut stats) = (None, LossStats::default());
-        for (part, part_adv) in rows.chunks(micro).zip(adv.chunks(micro)) {
-            let b = self.minibatch(r, part, part_adv, returns)?;
-            let (logits, values, tape) = self.agent.forward_train(&b.obs).hire()?;
-            let input = LossInput {
-                logits: &logits,
-                values: &values,
-                actions: &b.actions,
-                old_logp: &b.old_logp,
-                advantages: &b.advantages,
-                returns: &b.returns,
-                old_values: &b.old_values,
-            };
-            let (loss, s) = ppo_loss(&input, coefs).hire()?;
-            if !s.policy_loss.is_finite() || !s.value_loss.is_finite() {
-                return Err(Error::NonFinite("PPO loss".into()));
-            }
-            let share = rows.len() as f64 / part.len() as f64;
-            let loss = if part.len() == rows.len() { loss } else { (loss / share).hire()? };
-            stats.add(&s.divided(share as f32));
-            let g = hire_nn::tape::backward(&loss, tape).hire()?;
-            match grads.as_mut() {
-                None => grads = Some(g),
-                Some(acc) => hire_nn::optim::accumulate_grads(acc, &g, self.opt.vars())?,
-            }
-        }
-        let mut grads = grads.ok_or_else(|| Error::Invalid("an empty minibatch".into()))?;
-        // Global gradient-norm clipping, then Adam.
-        let gn = self.opt.clip_and_step(&mut grads, Some(self.cfg.max_grad_norm))?;
-        Ok((stats, gn))
-    }
-
-    /// The rollout rows `rows` as one (micro-)batch of tensors, with their advantages.
-    fn minibatch(&self, r: &Rollout, rows: &[usize], advantages: &[f32], returns: &[f32]) -> Result<Minibatch> {
-        let (m, heads, len) = (rows.len(), self.agent.heads(), r.obs_len());
-        let dev = &self.agent.device;
-        let obs = r.obs.as_ref();
-        let mut x = vec![0f32; m * len];
-        for (j, &k) in rows.iter().enumerate() {
-            obs.slice(k * len, (k + 1) * len).to_f32_into(&mut x[j * len..(j + 1) * len], self.agent.obs_scale());
-        }
-        let per_head = |v: &[f32]| -> Vec<f32> {
-            rows.iter().flat_map(|&k| v[k * heads..(k + 1) * heads].iter().copied()).collect()
-        };
-        let actions: Vec<u32> = rows.iter().map(|&k| r.actions[k]).collect();
-        let old_logp: Vec<f32> = rows.iter().map(|&k| self.logp[k]).collect();
-        Ok(Minibatch {
-            obs: self.agent.input_from_vec(x, m)?,
-            actions: Tensor::from_vec(actions, (m, 1), dev).hire()?,
-            old_logp: Tensor::from_vec(old_logp, m, dev).hire()?,
-            advantages: Tensor::from_vec(advantages.to_vec(), m, dev).hire()?,
-            returns: Tensor::from_vec(per_head(returns), (m, heads), dev).hire()?,
-            old_values: Tensor::from_vec(per_head(&self.values), (m, heads), dev).hire()?,
-        })
     }
 
     /// Actions for a batch of observations (`obs.len()` a multiple of one observation), greedy
@@ -538,52 +410,6 @@ impl Trainer {
                 (if greedy { argmax(row) } else { sample_categorical(row, self.st.eval_rng.uniform_f32()) }) as u32
             })
             .collect())
-    }
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-/// Take jobs from `queue` until it is empty (stopping at the first error); the seconds spent.
-fn run_jobs(queue: &Mutex<VecDeque<UpdateJob<'_>>>) -> Result<f64> {
-    let t = Instant::now();
-    loop {
-        let job = lock(queue).pop_front();
-        match job {
-            Some(job) => job()?,
-            None => return Ok(t.elapsed().as_secs_f64()),
-        }
-    }
-}
-
-/// Stands in for the trainer's hook while the real one trains on another thread.
-struct Detached;
-
-impl RewardHook for Detached {
-    fn is_extrinsic(&self) -> bool {
-        true
-    }
-    fn component_names(&self) -> Vec<String> {
-        Vec::new()
-    }
-    fn watch(&mut self, _: &Transition<'_>) -> Result<()> {
-        Ok(())
-    }
-    fn wants_obs_warmup(&self) -> bool {
-        false
-    }
-    fn warmup(&mut self, _: ObsRef<'_>, _: usize) -> Result<()> {
-        Ok(())
-    }
-    fn compute(&mut self, r: &Rollout) -> Result<HookOutput> {
-        Err(Error::Invalid(format!("the reward hook is detached (rollout {})", r.update)))
-    }
-    fn save(&self, _: &std::path::Path) -> Result<()> {
-        Ok(())
-    }
-    fn load(&mut self, _: &std::path::Path) -> Result<()> {
-        Ok(())
     }
 }
 

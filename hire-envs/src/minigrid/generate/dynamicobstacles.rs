@@ -8,21 +8,14 @@ use crate::minigrid::object::{self as obj, color, ty};
 
 impl MiniGridEnv {
     pub(super) fn gen_dynamic_obstacles(&mut self, n: i32, random_start: bool) -> Result<()> {
-        let (w, h) = (self.cfg.width, self.cfg.height);
-        self.outer_walls();
-        self.set(w - 2, h - 2, obj::GOAL);
-        if random_start {
-            self.place_agent_anywhere()?
-        } else {
-            self.fixed_agent(1, 1, 0)
-        }
+        // Farama's room, goal, agent and mission are Empty's, the balls are placed after them.
+        self.gen_empty(random_start)?;
         let ball = obj::code(ty::BALL, color::BLUE, 0);
         let (t, s) = self.whole();
         for _ in 0..n {
             let p = self.place_obj_in(ball, 0, t, s, Reject::None, 100)?;
             self.task.obstacles.push(p);
         }
-        self.set_mission(format_args!("get to the green goal square"));
         Ok(())
     }
 }
