@@ -93,6 +93,23 @@ pub trait VecEnv: Send {
     fn finished(&self) -> &[EpisodeStats] {
         &self.outcome().finished
     }
+    /// Start keeping a key of each env's full state ([`state_keys`](Self::state_keys)) from the
+    /// next reset or step on; returns whether this env has them. Off unless asked for, since
+    /// it costs a pass over the whole state per step.
+    fn track_states(&mut self) -> bool {
+        false
+    }
+    /// A key of each env's full state now (after the last step's resets), while tracked: equal
+    /// keys mean equal states (on MiniGrid: every cell and box of the grid, the agent's cell and
+    /// direction, the carried object). Counts of states use it where observations would merge
+    /// states that look alike. `None` by default.
+    fn state_keys(&self) -> Option<&[u64]> {
+        None
+    }
+    /// The keys of the last transition's next states (the final state where an episode ended).
+    fn final_state_keys(&self) -> Option<&[u64]> {
+        None
+    }
     /// RGB frame (`h, w, rgb bytes`) of env `i`'s full view, if the env can render.
     fn render(&self, _env: usize, _tile: usize) -> Option<(usize, usize, Vec<u8>)> {
         None

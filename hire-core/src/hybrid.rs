@@ -43,6 +43,10 @@ pub trait RewardHook: Send {
     fn wants_obs_warmup(&self) -> bool;
     /// Feed warm-up observations.
     fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()>;
+    /// Whether any module counts full states ([`Rollout::state_keys`]), where the env keeps them.
+    fn wants_state_keys(&self) -> bool {
+        false
+    }
     /// Score the rollout with every module's networks as they were while it was collected, and
     /// fuse. No training: that is [`update`](Self::update), called next on the same rollout.
     fn compute(&mut self, rollout: &Rollout) -> Result<HookOutput>;
@@ -247,6 +251,10 @@ impl RewardHook for HybridReward {
 
     fn wants_obs_warmup(&self) -> bool {
         self.modules.iter().any(|m| m.wants_obs_warmup())
+    }
+
+    fn wants_state_keys(&self) -> bool {
+        self.modules.iter().any(|m| m.wants_state_keys())
     }
 
     fn warmup(&mut self, obs: ObsRef<'_>, count: usize) -> Result<()> {

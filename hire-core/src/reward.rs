@@ -58,6 +58,12 @@ pub trait IntrinsicReward: Send {
         false
     }
 
+    /// Does this module count full states ([`Rollout::state_keys`](crate::Rollout::state_keys))
+    /// where the env keeps them? The trainer then asks the env to track them.
+    fn wants_state_keys(&self) -> bool {
+        false
+    }
+
     /// Feed a batch of observations (`count` of them) from the random-action warm-up.
     fn warmup(&mut self, _obs: ObsRef<'_>, _count: usize) -> Result<()> {
         Ok(())

@@ -93,6 +93,10 @@ pub struct Rollout {
     pub truncated: Vec<bool>,
     /// `s_t` is the first state of an episode.
     pub episode_start: Vec<bool>,
+    /// `T * N` keys of the full states of `s_t` and of `s_{t+1}` ([`crate::VecEnv::state_keys`]),
+    /// where the env keeps them and a reward asked for them; empty otherwise.
+    pub state_keys: Vec<u64>,
+    pub next_state_keys: Vec<u64>,
     /// Index `u` of the PPO update this rollout feeds (0 for the first rollout).
     pub update: u64,
     /// Global time step of row 0 (`u * T`); row `t` has global step `t0 + t`.
@@ -116,6 +120,8 @@ impl Rollout {
             terminated: vec![false; n],
             truncated: vec![false; n],
             episode_start: vec![false; n],
+            state_keys: Vec::new(),
+            next_state_keys: Vec::new(),
             update: 0,
             t0: 0,
         }

@@ -243,6 +243,11 @@ pub trait Formula: Sized + Send + 'static {
     fn load(&mut self, _dir: &Path, _io: &Io<'_>) -> Result<()> {
         Ok(())
     }
+
+    /// Does `raw` count full states ([`Rollout::state_keys`]) where the env keeps them?
+    fn wants_state_keys(&self) -> bool {
+        false
+    }
 }
 
 /// One mini-batch: transition indices and their update-proportion mask.
@@ -491,6 +496,10 @@ impl<F: Formula> IntrinsicReward for Module<F> {
 
     fn wants_obs_warmup(&self) -> bool {
         self.obs_norm.is_rms()
+    }
+
+    fn wants_state_keys(&self) -> bool {
+        self.formula.wants_state_keys()
     }
 
     fn warmup(&mut self, obs: ObsRef<'_>, _count: usize) -> Result<()> {

@@ -8,8 +8,12 @@
 //!
 //! `nov` is RND's novelty: a fixed random target network and a predictor trained to match it
 //! (masked MSE on `s_{t+1}`, as hire's [`crate::rnd`]), both as they were during the rollout.
-//! `N_ep(s_{t+1})` counts exact observations within the current episode of the env, reset at
-//! episode starts ([`crate::visits`]): only the first visit of a state in an episode is paid.
+//! `N_ep(s_{t+1})` counts states within the current episode of the env, reset at episode starts
+//! ([`crate::visits`]): only the first visit of a state in an episode is paid. A state is the
+//! env's full state where it keeps one (`count = "auto"`, the default; on MiniGrid every cell
+//! and box of the grid, the agent's cell and direction and the carried object), as the official
+//! code counts MiniGrid's fully observed grid, else the exact observation (`count = "obs"`
+//! always: two cells that look alike in the agent's 7x7 view are then one state).
 //!
 //! Choices (no library has NovelD; README, faithfulness table): `nov` is the paper's L2 norm of the
 //! prediction error (not RND's mean of squares) and is not normalised before the difference; the
@@ -21,7 +25,7 @@
 
 use candle_core::Tensor;
 use hire_core::norm::{ObsNorm, RewardNorm};
-use hire_core::{Result, Rollout};
+use hire_core::{Error, Result, Rollout};
 use hire_nn::{Encoder, HireResultExt};
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -41,6 +45,9 @@ pub struct NovelDConfig {
     pub net: Network,
     /// The weight of the current state's novelty (the paper's 0.5).
     pub alpha: f32,
+    /// What `N_ep` counts: `auto` (full states where the env keeps them, else observations),
+    /// `state` (full states; an env without them is an error) or `obs`.
+    pub count: CountKey,
     #[serde(flatten)]
     pub train: Training,
 }
@@ -48,8 +55,17 @@ pub struct NovelDConfig {
 impl Default for NovelDConfig {
     fn default() -> Self {
         let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
-        Self { norms, net: Network::default(), alpha: 0.5, train: Training::default() }
+        Self { norms, net: Network::default(), alpha: 0.5, count: CountKey::Auto, train: Training::default() }
     }
+}
+
+/// What NovelD's episodic count keys a state by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CountKey {
+    Auto,
+    State,
+    Obs,
 }
 
 impl ModuleConfig for NovelDConfig {
@@ -78,6 +94,7 @@ pub struct NoveltyDifference {
     pub target: Encoder,
     counts: EpisodicCounts,
     alpha: f32,
+    count: CountKey,
 }
 
 /// The NovelD module.
@@ -109,14 +126,25 @@ impl Formula for NoveltyDifference {
     fn build(s: &mut Setup<'_>, cfg: &NovelDConfig) -> Result<Self> {
         let predictor = s.encoder("predictor", true)?;
         let target = s.encoder("target", false)?;
-        Ok(Self { predictor, target, counts: EpisodicCounts::new(s.ctx.num_envs), alpha: cfg.alpha })
+        let counts = EpisodicCounts::new(s.ctx.num_envs);
+        Ok(Self { predictor, target, counts, alpha: cfg.alpha, count: cfg.count })
     }
 
     /// Counts the rollout's visits.
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Rows>)> {
         let PairRows { x, next_idx } = io.pairs(r);
         let (nov, target) = self.novelty(io, &x)?;
-        let visits = self.counts.visit_next(r);
+        let by_state = if self.count == CountKey::Obs { None } else { self.counts.visit_next_states(r) };
+        let visits = match by_state {
+            Some(v) => v,
+            None if self.count == CountKey::Obs || self.count == CountKey::Auto => self.counts.visit_next(r),
+            None => {
+                return Err(Error::Config(
+                    "noveld.count = \"state\": this env keeps no full states (MiniGrid does); use \"auto\" or \"obs\""
+                        .into(),
+                ));
+            }
+        };
         let out = novelty_difference(&nov, &next_idx, &visits, self.alpha);
         Ok((out, Some(Rows { x, next_idx, target })))
     }
@@ -136,6 +164,10 @@ impl Formula for NoveltyDifference {
     }
 
     memory_field!(counts);
+
+    fn wants_state_keys(&self) -> bool {
+        self.count != CountKey::Obs
+    }
 }
 
 register_reward! {
@@ -193,10 +225,35 @@ mod tests {
         let first = [true, true, true, false, false, false];
         let want: Vec<f32> =
             (0..6).map(|k| if first[k] { (nov(next[k]) - 0.5 * nov(obs[k])).max(0.0) } else { 0.0 }).collect();
+        let all_first: Vec<f32> = (0..6).map(|k| (nov(next[k]) - 0.5 * nov(obs[k])).max(0.0)).collect();
         let got = m.raw(&r).unwrap();
         for (g, w) in got.iter().zip(&want) {
             assert!((g - w).abs() <= 1e-5 * w.max(1.0), "{got:?} vs {want:?}");
         }
         assert!(want.iter().filter(|&&w| w > 0.0).count() >= 2, "{want:?}");
+
+        // Keyed by full states, where the rollout has them: with a key of its own for every
+        // state each visit is a first one, and the observation count's zeros for revisits go.
+        let by = |count, keys: Option<(Vec<u64>, Vec<u64>)>| {
+            let cfg = NovelDConfig { norms, net: Network::with_latent(8), count, ..Default::default() };
+            let mut m = NovelD::new(&ctx, cfg).unwrap();
+            let mut r = r.clone();
+            if let Some((s, n)) = keys {
+                (r.state_keys, r.next_state_keys) = (s, n);
+            }
+            m.raw(&r)
+        };
+        let distinct = Some(((0..6).collect(), (10..16).collect()));
+        for count in [CountKey::Auto, CountKey::State] {
+            let got = by(count, distinct.clone()).unwrap();
+            for (g, w) in got.iter().zip(&all_first) {
+                assert!((g - w).abs() <= 1e-5 * w.max(1.0), "{count:?}: {got:?} vs {all_first:?}");
+            }
+        }
+        // `obs` ignores the keys; `auto` without keys counts observations; `state` needs keys.
+        assert_eq!(by(CountKey::Obs, distinct).unwrap(), got);
+        assert_eq!(by(CountKey::Auto, None).unwrap(), got);
+        let e = by(CountKey::State, None).unwrap_err().to_string();
+        assert!(e.contains("noveld.count"), "{e}");
     }
 }

@@ -1,4 +1,4 @@
-//! Episodic visit counts of exact observations, `N_ep(s)`: how often `s` has been seen in the
+//! Episodic visit counts of exact observations (or of the env's full states), `N_ep(s)`: how often `s` has been seen in the
 //! current episode of its env (RIDE's `N_ep(s_{t+1})`, NovelD's `N_e(s_{t+1})`).
 //!
 //! An episode's visits are its first observation `s_0` and every `s_{t+1}` after it, so for the
@@ -57,9 +57,26 @@ impl EpisodicCounts {
     }
 
     /// `N_ep(s_{t+1})` of every transition of the rollout (`T x N`, step-major), counting each
-    /// `s_{t+1}` as it is visited (and an episode's first `s_t` where it starts).
+    /// `s_{t+1}` as it is visited (and an episode's first `s_t` where it starts), states keyed
+    /// by their observation.
     pub fn visit_next(&mut self, r: &Rollout) -> Vec<u32> {
-        let (n, len) = (r.num_envs, r.obs_len());
+        let len = r.obs_len();
+        self.visit_next_by(r, |k| obs_hash(&r.obs, len, k), |k| obs_hash(&r.next_obs, len, k))
+    }
+
+    /// [`visit_next`](Self::visit_next) with states keyed by the env's full-state keys
+    /// ([`Rollout::state_keys`]), which tell apart cells that look alike; `None` when the
+    /// rollout has none.
+    pub fn visit_next_states(&mut self, r: &Rollout) -> Option<Vec<u32>> {
+        if r.state_keys.len() != r.len() || r.next_state_keys.len() != r.len() {
+            return None;
+        }
+        Some(self.visit_next_by(r, |k| r.state_keys[k], |k| r.next_state_keys[k]))
+    }
+
+    /// The counts with `key(k)` the key of `s_t` and `next_key(k)` that of `s_{t+1}` of row `k`.
+    fn visit_next_by(&mut self, r: &Rollout, key: impl Fn(usize) -> u64, next_key: impl Fn(usize) -> u64) -> Vec<u32> {
+        let n = r.num_envs;
         let mut out = vec![0; r.len()];
         for (i, c) in self.counts.iter_mut().enumerate().take(n) {
             for t in 0..r.num_steps {
@@ -69,9 +86,9 @@ impl EpisodicCounts {
                 }
                 // Empty: an episode starts here (or the module is fresh): its first state is a visit.
                 if c.is_empty() {
-                    *c.entry(obs_hash(&r.obs, len, k)).or_insert(0) += 1;
+                    *c.entry(key(k)).or_insert(0) += 1;
                 }
-                let v = c.entry(obs_hash(&r.next_obs, len, k)).or_insert(0);
+                let v = c.entry(next_key(k)).or_insert(0);
                 *v += 1;
                 out[k] = *v;
             }
@@ -119,6 +136,18 @@ mod tests {
         // A new episode forgets them.
         let r = rollout(&[3, 2], &[2, 3], &[true, false]);
         assert_eq!(c.visit_next(&r), vec![1, 2]);
+    }
+
+    /// Keyed by state, two equal observations of different states are two first visits; the
+    /// counts follow the same rules as by observation.
+    #[test]
+    fn state_keys_tell_apart_states_that_look_alike() {
+        let mut r = rollout(&[1, 1, 1], &[1, 1, 1], &[true, false, false]);
+        assert_eq!(EpisodicCounts::new(1).visit_next(&r), vec![2, 3, 4]);
+        assert_eq!(EpisodicCounts::new(1).visit_next_states(&r), None);
+        r.state_keys = vec![10, 11, 12];
+        r.next_state_keys = vec![11, 12, 10];
+        assert_eq!(EpisodicCounts::new(1).visit_next_states(&r), Some(vec![1, 1, 2]));
     }
 
     #[test]

@@ -237,6 +237,33 @@ impl MiniGridEnv {
         out
     }
 
+    /// A 64-bit key of the whole state: every cell and box content of the grid, the agent's cell
+    /// and direction, and what it carries (the step count left out). What MiniGrid's fully
+    /// observed grid shows, plus the carried object; equal states give equal keys, and two
+    /// different states of one episode share one with probability about `n^2 / 2^65`.
+    pub fn state_key(&self) -> u64 {
+        // 8-byte words, each mixed in by xor, an odd multiply and a rotation (a bijection of the
+        // running hash, so the rotation carries high bits back down), then a final avalanche.
+        const K: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut mix = |w: u64| h = (h ^ w).wrapping_mul(K).rotate_left(31);
+        mix(u64::from(self.ax as u32) | u64::from(self.ay as u32) << 32);
+        mix(u64::from(self.dir) | u64::from(self.carrying) << 8 | u64::from(self.carrying_inner) << 16);
+        for grid in [&self.cells, &self.inner] {
+            let words = grid.chunks_exact(8);
+            let rest = words.remainder();
+            for w in words {
+                mix(u64::from_le_bytes(w.try_into().unwrap_or([0; 8])));
+            }
+            let mut last = [0u8; 8];
+            last[..rest.len()].copy_from_slice(rest);
+            mix(u64::from_le_bytes(last) ^ (rest.len() as u64) << 56);
+        }
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^ (h >> 33)
+    }
+
     /// Success reward: `1 - 0.9 * (step_count / max_steps)` in f64, in that order.
     #[inline]
     fn success_reward(&self) -> f64 {

@@ -27,6 +27,10 @@ pub struct MiniGridVec {
     visits: Vec<Visits>,
     /// Dynamic-Obstacles maps every action id to a valid one; other families reject ids > 6.
     any_action: bool,
+    /// Whether the full-state keys are kept ([`VecEnv::track_states`]).
+    track: bool,
+    keys: Vec<u64>,
+    final_keys: Vec<u64>,
 }
 
 impl MiniGridVec {
@@ -55,6 +59,9 @@ impl MiniGridVec {
             ep_len: vec![0; num_envs],
             visits: vec![Visits::default(); num_envs],
             any_action,
+            track: false,
+            keys: Vec::new(),
+            final_keys: Vec::new(),
         };
         v.reset(0)?;
         Ok(v)
@@ -86,6 +93,10 @@ impl VecEnv for MiniGridVec {
             env.write_obs(&mut self.obs[i * n..(i + 1) * n]);
             self.visits[i].start(env);
         }
+        if self.track {
+            self.keys = self.envs.iter().map(MiniGridEnv::state_key).collect();
+            self.final_keys.clone_from(&self.keys);
+        }
         self.final_obs.copy_from_slice(&self.obs);
         self.out.clear();
         self.ep_ret.fill(0.0);
@@ -114,6 +125,9 @@ impl VecEnv for MiniGridVec {
             self.ep_ret[i] += r.reward;
             self.ep_len[i] += 1;
             self.visits[i].record(env);
+            if self.track {
+                self.final_keys[i] = env.state_key();
+            }
             if r.terminated || r.truncated {
                 self.out.finished.push(EpisodeStats {
                     env: i,
@@ -127,8 +141,14 @@ impl VecEnv for MiniGridVec {
                 env.reset(None)?;
                 env.write_obs(obs);
                 self.visits[i].start(env);
+                if self.track {
+                    self.keys[i] = env.state_key();
+                }
             } else {
                 obs.copy_from_slice(fin);
+                if self.track {
+                    self.keys[i] = self.final_keys[i];
+                }
             }
         }
         Ok(())
@@ -144,6 +164,23 @@ impl VecEnv for MiniGridVec {
 
     fn outcome(&self) -> &StepOutcome {
         &self.out
+    }
+
+    fn track_states(&mut self) -> bool {
+        if !self.track {
+            self.track = true;
+            self.keys = self.envs.iter().map(MiniGridEnv::state_key).collect();
+            self.final_keys.clone_from(&self.keys);
+        }
+        true
+    }
+
+    fn state_keys(&self) -> Option<&[u64]> {
+        self.track.then_some(self.keys.as_slice())
+    }
+
+    fn final_state_keys(&self) -> Option<&[u64]> {
+        self.track.then_some(self.final_keys.as_slice())
     }
 
     fn render(&self, env: usize, tile: usize) -> Option<(usize, usize, Vec<u8>)> {
@@ -193,3 +230,52 @@ register_family!("Fetch", "pick up the named object (Fetch-{n}x{n}-N{k})");
 register_family!("GoToDoor", "stand next to the named door and say done (GoToDoor-{n}x{n})");
 register_family!("PutNear", "put one object next to another (PutNear-{n}x{n}-N{k})");
 register_family!("Memory", "remember the start object and go to its match (MemoryS{n}, MemoryS{n}Random)");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::minigrid::action;
+
+    /// Two cells of an empty room whose views are alike are one observation but two states;
+    /// turning four times returns to the same state, and the key of an ended episode's last
+    /// state is the final key while the key now is the reset state's.
+    #[test]
+    fn state_keys_follow_the_full_state() {
+        let mut a = MiniGridEnv::new("Empty-16x16").unwrap();
+        a.reset(Some(0)).unwrap();
+        let mut b = a.clone();
+        (a.ax, a.ay, a.dir, b.ax, b.ay, b.dir) = (5, 7, 0, 5, 8, 0);
+        let (mut va, mut vb) = (vec![0; a.obs_len()], vec![0; b.obs_len()]);
+        a.write_obs(&mut va);
+        b.write_obs(&mut vb);
+        assert_eq!(va, vb, "both views see only floor");
+        assert_ne!(a.state_key(), b.state_key());
+        let k = a.state_key();
+        for turn in 1..=4 {
+            a.step(action::LEFT).unwrap();
+            assert_eq!(a.state_key() == k, turn == 4, "after {turn} turns");
+        }
+
+        let mut v = MiniGridVec::new("Empty-5x5", 2, false).unwrap();
+        assert_eq!(v.state_keys(), None, "off unless tracked");
+        assert!(v.track_states());
+        let start = v.state_keys().unwrap().to_vec();
+        assert_eq!(v.final_state_keys().unwrap(), start.as_slice());
+        // Empty-5x5: the goal is two steps forward and two down from the start, facing right.
+        let mut last = Vec::new();
+        for (i, a) in
+            [action::FORWARD, action::FORWARD, action::RIGHT, action::FORWARD, action::FORWARD].into_iter().enumerate()
+        {
+            v.step(&[a, action::LEFT]).unwrap();
+            assert_eq!(v.state_keys().unwrap()[1], v.final_state_keys().unwrap()[1]);
+            if i < 4 {
+                assert_eq!(v.state_keys().unwrap()[0], v.final_state_keys().unwrap()[0]);
+                last = v.state_keys().unwrap().to_vec();
+            }
+        }
+        assert!(v.terminated()[0], "env 0 reached the goal");
+        assert_ne!(v.final_state_keys().unwrap()[0], last[0], "the final state is on the goal");
+        assert_eq!(v.state_keys().unwrap()[0], v.envs()[0].state_key(), "the reset state");
+        assert_ne!(v.state_keys().unwrap()[0], v.final_state_keys().unwrap()[0]);
+    }
+}

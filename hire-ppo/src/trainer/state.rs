@@ -77,7 +77,7 @@ fn updates_for(steps: u64, batch: usize) -> u64 {
 impl Trainer {
     /// A fresh agent for `env` (whose `num_envs` must equal `cfg.num_envs`). Nothing is stepped
     /// until the first [`train_until`](Self::train_until).
-    pub fn new(cfg: PpoConfig, env: Box<dyn VecEnv>, mut hook: Box<dyn RewardHook>) -> Result<Self> {
+    pub fn new(cfg: PpoConfig, mut env: Box<dyn VecEnv>, mut hook: Box<dyn RewardHook>) -> Result<Self> {
         cfg.validate()?;
         let threads = cfg.resolved_threads();
         hook.set_threads(threads);
@@ -118,7 +118,11 @@ impl Trainer {
             episodes: EpisodeWindow::new(100),
             int_filter: ReturnFilter::default(),
         };
-        let rollout = Rollout::new(t, n, space, env.action_space());
+        let mut rollout = Rollout::new(t, n, space, env.action_space());
+        // Full-state keys only where a module counts states and the env keeps them.
+        if hook.wants_state_keys() && env.track_states() {
+            (rollout.state_keys, rollout.next_state_keys) = (vec![0; t * n], vec![0; t * n]);
+        }
         Ok(Self {
             logp: vec![0.0; t * n],
             values: vec![0.0; t * n * heads],
