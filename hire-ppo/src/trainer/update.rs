@@ -110,6 +110,8 @@ impl Trainer {
         workers.run(|| self.update_here())
     }
 
+    /// [`update`](Self::update) on a worker: the whole update, section by section in ppo.py's
+    /// order (each section's helper follows below).
     fn update_here(&mut self) -> Result<MetricsRecord> {
         if !self.st.started {
             self.start()?;
