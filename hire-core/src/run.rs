@@ -9,7 +9,7 @@
 //!
 //! The request lives here, below hire-report and hire-cli, because both need it and hire-report
 //! must not depend on the CLI. Resolving the PPO configuration needs hire-ppo and stays in the CLI
-//! (`hire_cli::cmd_run::resolve_request`); what needs only hire-core (the canonical spec, the
+//! (`hire_cli::run_config::resolve_request`); what needs only hire-core (the canonical spec, the
 //! preset's name, the step budget) is here.
 
 use std::path::{Path, PathBuf};

@@ -137,7 +137,7 @@ impl Formula for NoveltyDifference {
         let by_state = if self.count == CountKey::Obs { None } else { self.counts.visit_next_states(r) };
         let visits = match by_state {
             Some(v) => v,
-            None if self.count == CountKey::Obs || self.count == CountKey::Auto => self.counts.visit_next(r),
+            None if self.count != CountKey::State => self.counts.visit_next(r),
             None => {
                 return Err(Error::Config(
                     "noveld.count = \"state\": this env keeps no full states (MiniGrid does); use \"auto\" or \"obs\""

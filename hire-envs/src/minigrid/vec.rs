@@ -67,6 +67,12 @@ impl MiniGridVec {
         Ok(v)
     }
 
+    /// Every env's state key as it is now, as the current and the final one (after a reset).
+    fn key_all(&mut self) {
+        self.keys = self.envs.iter().map(MiniGridEnv::state_key).collect();
+        self.final_keys.clone_from(&self.keys);
+    }
+
     /// The envs (read-only: positions, missions, rendering).
     pub fn envs(&self) -> &[MiniGridEnv] {
         &self.envs
@@ -94,8 +100,7 @@ impl VecEnv for MiniGridVec {
             self.visits[i].start(env);
         }
         if self.track {
-            self.keys = self.envs.iter().map(MiniGridEnv::state_key).collect();
-            self.final_keys.clone_from(&self.keys);
+            self.key_all();
         }
         self.final_obs.copy_from_slice(&self.obs);
         self.out.clear();
@@ -169,8 +174,7 @@ impl VecEnv for MiniGridVec {
     fn track_states(&mut self) -> bool {
         if !self.track {
             self.track = true;
-            self.keys = self.envs.iter().map(MiniGridEnv::state_key).collect();
-            self.final_keys.clone_from(&self.keys);
+            self.key_all();
         }
         true
     }

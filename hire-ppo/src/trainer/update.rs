@@ -203,7 +203,9 @@ impl Trainer {
             let ti = Instant::now();
             let obs = self.env.obs();
             self.rollout.obs.write_at(t * n * len, obs);
-            if let (false, Some(k)) = (self.rollout.state_keys.is_empty(), self.env.state_keys()) {
+            if !self.rollout.state_keys.is_empty()
+                && let Some(k) = self.env.state_keys()
+            {
                 self.rollout.state_keys[t * n..(t + 1) * n].copy_from_slice(k);
             }
             let x = self.agent.input(obs, n)?;
@@ -230,7 +232,9 @@ impl Trainer {
             r.terminated[rows.clone()].copy_from_slice(self.env.terminated());
             r.truncated[rows.clone()].copy_from_slice(self.env.truncated());
             r.episode_start[rows.clone()].copy_from_slice(&self.st.episode_start);
-            if let (false, Some(k)) = (r.next_state_keys.is_empty(), self.env.final_state_keys()) {
+            if !r.next_state_keys.is_empty()
+                && let Some(k) = self.env.final_state_keys()
+            {
                 r.next_state_keys[rows.clone()].copy_from_slice(k);
             }
             for i in 0..n {
