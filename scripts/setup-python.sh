@@ -5,7 +5,8 @@
 #   cargo test -p hire-envs --features python
 #
 # Makes .venv-hire (git-ignored) at the repo root from CPython 3.11 built with --enable-shared,
-# installs hire-envs/python/requirements.txt (wheels only for the compiled packages), checks that
+# installs hire-envs/python/requirements.txt (also what hire-py, the Python package, builds and
+# tests with: maturin, pytest, Farama MiniGrid) (wheels only for the compiled packages), checks that
 # procgen, ale-py and gymnasium import and step, and prints the variables to export on stdout
 # (progress goes to stderr). Idempotent: a venv whose requirements are unchanged is reused.
 # PYTHON=/path/to/python3.11 picks the base interpreter; VENV=/path overrides the venv location.
@@ -45,7 +46,7 @@ else
     # Keep the venv out of git without touching .gitignore.
     echo '*' >"$venv/.gitignore"
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-input \
-        --only-binary=procgen-mirror,ale-py,numpy,moderngl,glcontext,pillow,cffi \
+        --only-binary=procgen-mirror,ale-py,numpy,moderngl,glcontext,pillow,cffi,maturin,pygame-ce \
         -r "$req" >&2
     cp "$req" "$stamp"
 fi
@@ -69,6 +70,7 @@ EOF
 libdir="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_config_var("LIBDIR"))')"
 cat <<EOF
 export PYO3_PYTHON="$venv/bin/python"
+export VIRTUAL_ENV="$venv"
 export PATH="$venv/bin:\$PATH"
 export LD_LIBRARY_PATH="$libdir\${LD_LIBRARY_PATH:+:\$LD_LIBRARY_PATH}"
 EOF

@@ -2,7 +2,8 @@
 //!
 //! Everything is resolved and checked before the first env step ([`crate::run_config`]). Bad input exits 2 with one line. The run directory
 //! `OUT/<env>/<spec>/seed<S>/` gets `config.toml` (resolved), `metrics.jsonl`, `metrics.csv`,
-//! `checkpoints/last/` and, at the end or on Ctrl-C or failure, `summary.json`.
+//! `checkpoints/last/` and, at the end or on Ctrl-C or failure, `summary.json`; with
+//! `--record-rollouts N` also `rollouts/` ([`crate::record`]).
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -12,12 +13,13 @@ use std::time::Instant;
 
 use clap::Args;
 use hire_core::layout::env_dir_name;
-use hire_core::{Error, RunRequest};
+use hire_core::{Error, RewardHook, RunRequest};
 use hire_ppo::{MetricsRecord, MetricsWriter, Trainer};
 use hire_report::RunSummary;
 
 use crate::failure::Failure;
 use crate::progress::{ComponentMeans, NO_EPISODE, Progress};
+use crate::record::Recording;
 use crate::run_config::{RunConfig, resolve_request};
 
 #[derive(Debug, Args, Clone)]
@@ -70,6 +72,11 @@ pub struct RunArgs {
     /// ...then on extrinsic rewards only for M steps (default: --steps or the preset's).
     #[arg(long, requires = "pretrain_steps")]
     pub finetune_steps: Option<u64>,
+    /// Write the first N rollouts (observations, actions, rewards, episode flags) and the
+    /// intrinsic rewards computed for them as NumPy `.npy` files under the run's `rollouts/`, to
+    /// check another implementation (or hire's Python package) against these numbers.
+    #[arg(long, value_name = "N")]
+    pub record_rollouts: Option<u64>,
 }
 
 impl From<&RunArgs> for RunRequest {
@@ -93,6 +100,7 @@ impl From<&RunArgs> for RunRequest {
             quiet: a.quiet,
             pretrain_steps: a.pretrain_steps,
             finetune_steps: a.finetune_steps,
+            record_rollouts: a.record_rollouts,
         }
     }
 }
@@ -120,11 +128,12 @@ pub fn run_request(a: &RunRequest, interrupted: Arc<AtomicBool>) -> Result<(), F
         rc.write(&dir)?;
     }
     let ckpt = dir.join("checkpoints").join("last");
-    let mut trainer = if resuming {
-        Trainer::resume(&ckpt, env, Box::new(hook))?
-    } else {
-        Trainer::new(rc.ppo.clone(), env, Box::new(hook))?
+    let hook: Box<dyn RewardHook> = match a.record_rollouts {
+        Some(n) if n > 0 => Box::new(Recording::new(hook, dir.join("rollouts"), n, env.obs_space())),
+        _ => Box::new(hook),
     };
+    let mut trainer =
+        if resuming { Trainer::resume(&ckpt, env, hook)? } else { Trainer::new(rc.ppo.clone(), env, hook)? };
     trainer.set_checkpoint_dir(Some(ckpt.clone()));
     let components = trainer.component_names();
     let mut writer = if resuming {

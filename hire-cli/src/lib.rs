@@ -35,6 +35,7 @@ mod cmd_spec;
 mod cmd_study;
 mod failure;
 mod progress;
+mod record;
 pub mod run_config;
 
 pub use failure::Failure;

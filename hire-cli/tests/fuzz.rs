@@ -141,6 +141,7 @@ fn args(spec: &str, env: &str, set: Vec<String>) -> RunArgs {
         quiet: true,
         pretrain_steps: None,
         finetune_steps: None,
+        record_rollouts: None,
     }
 }
 

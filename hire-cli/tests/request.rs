@@ -54,6 +54,7 @@ fn requests() -> Vec<RunRequest> {
             finetune_steps: Some(512),
             resume: Some(PathBuf::from("runs/ale_Phoenix/P(N,R)/seed1")),
             threads: Some(1),
+            record_rollouts: Some(2),
             ..base("P(N,R)", "ale:Phoenix", 1)
         },
         RunRequest { seed: u64::MAX, out: PathBuf::from("/abs/runs"), ..base("extrinsic", "gym:CartPole-v1", 0) },

@@ -27,6 +27,9 @@ pub struct HookOutput {
     /// Fused intrinsic rewards `f(I_1..I_n)`, `T x N`, before `beta`.
     pub fused: RewardMatrix,
     pub components: Vec<ComponentStats>,
+    /// Each module's own normalised rewards `I^k` (`T x N`), in [`RewardHook::component_names`]'
+    /// order: what the fusion tree took in (the Python face logs them; PPO reads only `fused`).
+    pub parts: Vec<RewardMatrix>,
     /// Wall-clock seconds of the modules' `compute`.
     pub compute_s: f64,
 }
@@ -289,7 +292,7 @@ impl RewardHook for HybridReward {
             None => RewardMatrix::zeros(rollout.num_steps, rollout.num_envs),
             Some(node) => Self::eval(node, &parts, rollout.t0)?,
         };
-        Ok(HookOutput { fused, components, compute_s: t.elapsed().as_secs_f64() })
+        Ok(HookOutput { fused, components, parts, compute_s: t.elapsed().as_secs_f64() })
     }
 
     fn update(&mut self, rollout: &Rollout) -> Result<Vec<(String, UpdateStats)>> {

@@ -65,6 +65,9 @@ pub struct RunRequest {
     pub pretrain_steps: Option<u64>,
     /// Fine-tuning steps (needs `pretrain_steps`); overrides `steps`.
     pub finetune_steps: Option<u64>,
+    /// Write the first N rollouts and the rewards computed for them as NumPy files under the
+    /// run directory's `rollouts/` (to check another implementation against hire's numbers).
+    pub record_rollouts: Option<u64>,
 }
 
 impl Default for RunRequest {
@@ -94,6 +97,7 @@ impl RunRequest {
             quiet: false,
             pretrain_steps: None,
             finetune_steps: None,
+            record_rollouts: None,
         }
     }
 
@@ -155,7 +159,8 @@ impl RunRequest {
 
     /// The flags after the run's identity (spec, env, seed, out), only those that are given:
     /// `--threads`, `--resume` / `--force`, `--steps`, `--num-envs`, `--preset`, `--config`, each
-    /// `--set`, `--beta0`, `--kappa`, `--pretrain-steps`, `--finetune-steps`, `--quiet`.
+    /// `--set`, `--beta0`, `--kappa`, `--pretrain-steps`, `--finetune-steps`, `--record-rollouts`,
+    /// `--quiet`.
     pub fn option_args(&self) -> Vec<String> {
         let mut a = Vec::new();
         push_opt(&mut a, "--threads", self.threads.map(|t| t.to_string()));
@@ -174,6 +179,7 @@ impl RunRequest {
         push_opt(&mut a, "--kappa", self.kappa.map(|k| k.to_string()));
         push_opt(&mut a, "--pretrain-steps", self.pretrain_steps.map(|s| s.to_string()));
         push_opt(&mut a, "--finetune-steps", self.finetune_steps.map(|s| s.to_string()));
+        push_opt(&mut a, "--record-rollouts", self.record_rollouts.map(|n| n.to_string()));
         if self.quiet {
             a.push("--quiet".into());
         }

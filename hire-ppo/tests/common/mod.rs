@@ -80,7 +80,7 @@ impl RewardHook for CountHook {
             }
         }
         let components = vec![ComponentStats { name: "count".into(), mean: m.mean(), std: m.std() }];
-        Ok(HookOutput { fused: m, components, compute_s: 0.0 })
+        Ok(HookOutput { fused: m, components, parts: Vec::new(), compute_s: 0.0 })
     }
     fn save(&self, dir: &Path) -> Result<()> {
         let mut v: Vec<(u64, u32)> = self.counts.iter().map(|(k, v)| (*k, *v)).collect();
