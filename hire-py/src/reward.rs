@@ -21,11 +21,16 @@ use hire_core::{
     Spec,
 };
 
+use hire_nn::par::Workers;
+
 use crate::guard;
 
 /// The hook and what the trainer carries between its rollouts.
 struct State {
     hook: HybridReward,
+    /// The worker threads compute and training run on (`hire_nn::par`: a large GEMM offers
+    /// half of its work to an idle worker; the bits do not depend on how many there are).
+    workers: Workers,
     obs_space: ObsSpace,
     action_space: ActionSpace,
     num_envs: usize,
@@ -142,15 +147,20 @@ impl Reward {
     }
 }
 
-/// Watch every row, score, fuse, and (with `train`) train: one trainer update's reward side.
+/// Watch every row, score, fuse, and (with `train`) train: one trainer update's reward side,
+/// on the workers.
 fn run(st: &mut State, r: &Rollout, train: bool) -> Result<hire_core::RewardMatrix> {
-    for t in 0..r.num_steps {
-        st.hook.watch(&r.transition(t))?;
-    }
-    let out = st.hook.compute(r)?;
-    if train {
-        st.hook.update(r)?;
-    }
+    let State { hook, workers, .. } = st;
+    let out = workers.run(|| -> Result<_> {
+        for t in 0..r.num_steps {
+            hook.watch(&r.transition(t))?;
+        }
+        let out = hook.compute(r)?;
+        if train {
+            train_on(hook, r)?;
+        }
+        Ok(out)
+    })?;
     let n = r.num_envs;
     let last = (r.num_steps - 1) * n;
     for i in 0..n {
@@ -160,6 +170,33 @@ fn run(st: &mut State, r: &Rollout, train: bool) -> Result<hire_core::RewardMatr
     st.t0 += r.num_steps as u64;
     st.parts = out.parts;
     Ok(out.fused)
+}
+
+/// Every module's update parts, each a task of the workers' scope (the trainer's `beside`
+/// without PPO): with two workers two modules train side by side, or one module's GEMMs take
+/// both.
+fn train_on(hook: &mut HybridReward, r: &Rollout) -> Result<()> {
+    let jobs = hook.update_jobs(r);
+    let results: Vec<std::sync::Mutex<Result<()>>> = jobs.iter().map(|_| std::sync::Mutex::new(Ok(()))).collect();
+    rayon_scope(jobs, &results);
+    for m in results {
+        m.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner)?;
+    }
+    Ok(())
+}
+
+fn rayon_scope(jobs: Vec<hire_core::UpdateJob<'_>>, results: &[std::sync::Mutex<Result<()>>]) {
+    if rayon::current_num_threads() <= 1 || rayon::current_thread_index().is_none() {
+        for (job, slot) in jobs.into_iter().zip(results) {
+            *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = job();
+        }
+        return;
+    }
+    rayon::scope(|s| {
+        for (job, slot) in jobs.into_iter().zip(results) {
+            s.spawn(move |_| *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = job());
+        }
+    });
 }
 
 fn to_array(m: hire_core::RewardMatrix) -> PyResult<Array2<f32>> {
@@ -176,7 +213,8 @@ impl Reward {
 
 #[pymethods]
 impl Reward {
-    /// `Reward(spec, obs_shape, obs_dtype, obs_high, n_actions, num_envs, num_steps, config_json, seed)`.
+    /// `Reward(spec, obs_shape, obs_dtype, obs_high, n_actions, num_envs, num_steps, config_json,
+    /// seed, threads)`.
     ///
     /// `config_json` maps reward names to config fields over their defaults (`{"re3": {"latent":
     /// 512}}`); module `k` of the spec gets seed `seed + 1000 (k + 1)`, as in `hire run`.
@@ -192,6 +230,7 @@ impl Reward {
         num_steps: usize,
         config_json: &str,
         seed: u64,
+        threads: usize,
     ) -> PyResult<Self> {
         let dtype = match obs_dtype {
             "uint8" => ObsDtype::U8,
@@ -205,8 +244,8 @@ impl Reward {
         if obs_shape.is_empty() || obs_shape.contains(&0) {
             return Err(PyValueError::new_err(format!("observation_space: shape {obs_shape:?} has no elements")));
         }
-        if n_actions == 0 || num_envs == 0 || num_steps == 0 {
-            return Err(PyValueError::new_err("n_actions, num_envs and num_steps must be at least 1"));
+        if n_actions == 0 || num_envs == 0 || num_steps == 0 || threads == 0 {
+            return Err(PyValueError::new_err("n_actions, num_envs, num_steps and threads must be at least 1"));
         }
         if !(obs_high.is_finite() && obs_high > 0.0) && dtype == ObsDtype::U8 {
             return Err(PyValueError::new_err(format!("obs_high: expected a positive number, got {obs_high}")));
@@ -230,12 +269,15 @@ impl Reward {
                 seed,
                 device: Device::Cpu,
             };
-            let hook = HybridReward::build(&spec, &ctx, &overrides)?;
+            let mut hook = HybridReward::build(&spec, &ctx, &overrides)?;
+            hook.set_threads(threads);
             let names = hook.component_names();
             Ok((hook, spec.to_string(), names))
         })?;
+        let workers = guard("IntrinsicReward", || Workers::new(threads))?;
         let state = State {
             hook,
+            workers,
             obs_space,
             action_space,
             num_envs,
@@ -287,8 +329,8 @@ impl Reward {
         // The rollout the last compute scored: its rows, its update index.
         r.update = st.update.saturating_sub(1);
         r.t0 = st.t0.saturating_sub(r.num_steps as u64);
-        let st = &mut *st;
-        py.detach(|| guard("update", || st.hook.update(&r).map(drop)))
+        let State { hook, workers, .. } = &mut *st;
+        py.detach(|| guard("update", || workers.run(|| train_on(hook, &r))))
     }
 
     /// Feed observations `(count, *obs_shape)` to the modules' observation normalisers (the

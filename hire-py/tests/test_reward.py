@@ -119,3 +119,15 @@ def test_listing_and_spec_helpers() -> None:
     assert "latent" in hire.default_config("re3")
     assert "MiniGrid-MultiRoom-N12-S10-v0" in hire.env_ids()
     assert hire.IntrinsicReward("HIRE-S2", OBS, ACT, N, config=SMALL).names == ["ngu", "re3"]
+
+
+def test_worker_threads_do_not_change_the_numbers() -> None:
+    rs = rollouts(2, seed=6)
+    out = []
+    for threads in (1, 2):
+        irs = hire.IntrinsicReward("S(N,R,I,E)", OBS, ACT, N, config=SMALL, seed=1, threads=threads)
+        out.append([irs.compute(s) for s in rs])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="threads"):
+        hire.IntrinsicReward("re3", OBS, ACT, N, threads=0)

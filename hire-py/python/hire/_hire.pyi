@@ -59,6 +59,7 @@ class Reward:
         num_steps: int,
         config_json: str,
         seed: int,
+        threads: int,
     ) -> None: ...
     @property
     def spec(self) -> str: ...

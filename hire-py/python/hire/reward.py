@@ -65,6 +65,11 @@ class IntrinsicReward:
     ``compute(samples)`` returns the fused reward ``f(I_1..I_n)`` of a ``(T, N)`` rollout as a
     ``float32`` array, each module normalised by its own running statistics, before any
     ``beta`` (scale it by your schedule: hire's is ``beta0 * (1 - kappa) ** update``).
+
+    ``threads`` worker threads share the modules' scoring and training (``hire run
+    --threads``); the numbers do not depend on how many. ``num_steps`` is the rollout length
+    the modules are built for and ``obs_high`` the largest observation value (images are
+    scaled by its inverse; read from a hire env's metadata, else the space's ``high``).
     """
 
     def __init__(
@@ -78,6 +83,7 @@ class IntrinsicReward:
         *,
         num_steps: int = 128,
         obs_high: float | None = None,
+        threads: int = 1,
     ) -> None:
         if not isinstance(spec, str):
             raise TypeError(f"spec: expected a spec string such as 'C(N,R,I)', got {type(spec).__name__}")
@@ -98,6 +104,8 @@ class IntrinsicReward:
             raise ValueError(f"num_envs: expected an int >= 1, got {num_envs!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: expected an int >= 0, got {seed!r}")
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads: expected an int >= 1, got {threads!r}")
         dtype = np.dtype(observation_space.dtype)
         if dtype == np.uint8:
             dtype_name = "uint8"
@@ -122,6 +130,7 @@ class IntrinsicReward:
             int(num_steps),
             json.dumps(_nested_config(config)),
             int(seed),
+            int(threads),
         )
 
     @property
