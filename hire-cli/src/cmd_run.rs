@@ -3,7 +3,7 @@
 //! Everything is resolved and checked before the first env step ([`crate::run_config`]). Bad input exits 2 with one line. The run directory
 //! `OUT/<env>/<spec>/seed<S>/` gets `config.toml` (resolved), `metrics.jsonl`, `metrics.csv`,
 //! `checkpoints/last/` and, at the end or on Ctrl-C or failure, `summary.json`; with
-//! `--record-rollouts N` also `rollouts/` ([`crate::record`]).
+//! `--record-rollouts N` also `rollouts/` (`record.rs`).
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
