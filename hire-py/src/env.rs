@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 
 use hire_envs::minigrid::{Family, MiniGridEnv, render};
 
-use crate::guard;
+use crate::error::guard;
 
 /// What one `step` gives back: observations, rewards, terminations, truncations, and under
 /// SAME_STEP the ended envs' last observations with their mask.

@@ -23,7 +23,7 @@ use hire_core::{
 
 use hire_nn::par::Workers;
 
-use crate::guard;
+use crate::error::guard;
 
 /// The hook and what the trainer carries between its rollouts.
 struct State {
@@ -205,9 +205,9 @@ fn to_array(m: hire_core::RewardMatrix) -> PyResult<Array2<f32>> {
 
 impl Reward {
     fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, State>> {
-        self.state
-            .lock()
-            .map_err(|_| crate::HireError::new_err("an earlier call failed inside hire; build a new IntrinsicReward"))
+        self.state.lock().map_err(|_| {
+            crate::error::HireError::new_err("an earlier call failed inside hire; build a new IntrinsicReward")
+        })
     }
 }
 
