@@ -227,36 +227,13 @@ def bench_env(args, hire, results):
 # -------------------------------------------------------------------------------------- rewards
 def patch_peer_encoder(torch):
     """scripts/peer-minigrid-encoder.py's swap: an ObservationEncoder kind 'minigrid' for images."""
-    import torch.nn as nn
-    from rllte.xplore.reward import model as xm
+    import importlib.util
 
-    if getattr(xm.ObservationEncoder, "_hire_minigrid", False):
-        return
-
-    def minigrid_trunk(channels, latent, sample_shape):
-        trunk = nn.Sequential(
-            nn.Conv2d(channels, 16, 2), nn.ReLU(),
-            nn.Conv2d(16, 32, 2), nn.ReLU(),
-            nn.Conv2d(32, 64, 2), nn.ReLU(),
-            nn.Flatten(),
-        )
-        with torch.no_grad():
-            n_flat = trunk(torch.zeros(1, *sample_shape)).shape[1]
-        trunk.append(nn.Linear(n_flat, latent))
-        trunk.append(nn.ReLU())
-        return trunk
-
-    orig = xm.ObservationEncoder.__init__
-
-    def init(self, obs_shape, latent_dim, encoder_model="mnih", weight_init="default"):
-        if encoder_model == "minigrid" and len(obs_shape) > 2:
-            nn.Module.__init__(self)
-            self.trunk = minigrid_trunk(obs_shape[0], latent_dim, tuple(obs_shape))
-        else:
-            orig(self, obs_shape, latent_dim, encoder_model, weight_init)
-
-    xm.ObservationEncoder.__init__ = init
-    xm.ObservationEncoder._hire_minigrid = True
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "peer-minigrid-encoder.py")
+    spec = importlib.util.spec_from_file_location("peer_minigrid_encoder", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.install_minigrid_encoder()
 
 
 class CHW(gym.ObservationWrapper):

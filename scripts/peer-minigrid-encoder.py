@@ -39,18 +39,22 @@ def minigrid_trunk(channels: int, latent: int, sample_shape) -> nn.Sequential:
 
 # Every module encoder of the library is an ObservationEncoder: give it a "minigrid" kind for
 # image observations; vector inputs (the dynamics heads) keep the library's MLP.
-_orig_init = xm.ObservationEncoder.__init__
+def install_minigrid_encoder() -> None:
+    """Teach the library's ObservationEncoder the kind "minigrid" (idempotent; also used by
+    scripts/bench-python.py)."""
+    if getattr(xm.ObservationEncoder, "_hire_minigrid", False):
+        return
+    orig = xm.ObservationEncoder.__init__
 
+    def init(self, obs_shape, latent_dim, encoder_model="mnih", weight_init="default"):
+        if encoder_model == "minigrid" and len(obs_shape) > 2:
+            nn.Module.__init__(self)
+            self.trunk = minigrid_trunk(obs_shape[0], latent_dim, tuple(obs_shape))
+        else:
+            orig(self, obs_shape, latent_dim, encoder_model, weight_init)
 
-def _init(self, obs_shape, latent_dim, encoder_model="mnih", weight_init="default"):
-    if encoder_model == "minigrid" and len(obs_shape) > 2:
-        nn.Module.__init__(self)
-        self.trunk = minigrid_trunk(obs_shape[0], latent_dim, tuple(obs_shape))
-    else:
-        _orig_init(self, obs_shape, latent_dim, encoder_model, weight_init)
-
-
-xm.ObservationEncoder.__init__ = _init
+    xm.ObservationEncoder.__init__ = init
+    xm.ObservationEncoder._hire_minigrid = True
 
 
 def _minigrid_module(cls):
@@ -63,24 +67,28 @@ def _minigrid_module(cls):
     return Minigrid
 
 
-# The peer script imports these names when it builds its modules.
-for name in ("E3B", "ICM", "NGU", "RE3"):
-    setattr(xr, name, _minigrid_module(getattr(xr, name)))
+def main() -> None:
+    install_minigrid_encoder()
+    # The peer script imports these names when it builds its modules.
+    for name in ("E3B", "ICM", "NGU", "RE3"):
+        setattr(xr, name, _minigrid_module(getattr(xr, name)))
 
-path = sys.argv[1]
-spec = importlib.util.spec_from_file_location("peer", path)
-peer = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(peer)
+    path = sys.argv[1]
+    spec = importlib.util.spec_from_file_location("peer", path)
+    peer = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(peer)
+
+    class Agent(peer.Agent):
+        """The peer's agent with the MiniGrid encoder as its trunk (same heads)."""
+
+        def __init__(self, obs_shape, n_actions, feature_dim=LATENT):
+            super().__init__(obs_shape, n_actions, feature_dim)
+            self.trunk = minigrid_trunk(obs_shape[0], feature_dim, tuple(obs_shape))
+
+    peer.Agent = Agent
+    sys.argv = [path] + sys.argv[2:]
+    peer.main()
 
 
-class Agent(peer.Agent):
-    """The peer's agent with the MiniGrid encoder as its trunk (same heads)."""
-
-    def __init__(self, obs_shape, n_actions, feature_dim=LATENT):
-        super().__init__(obs_shape, n_actions, feature_dim)
-        self.trunk = minigrid_trunk(obs_shape[0], feature_dim, tuple(obs_shape))
-
-
-peer.Agent = Agent
-sys.argv = [path] + sys.argv[2:]
-peer.main()
+if __name__ == "__main__":
+    main()
