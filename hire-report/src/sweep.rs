@@ -394,6 +394,17 @@ pub fn run_local(plan: &[PlannedRun], opts: &LocalOptions) -> Result<SweepOutcom
                 i
             };
             let run = &plan[i];
+            // Another sweep over the same directory may have finished it since the plan was
+            // made: starting it again would `--force` its finished directory away.
+            if run.is_done(out) {
+                let mut g = shared.lock().map_err(|_| Error::Backend("sweep state poisoned".into()))?;
+                g.0.runs[i].state = RunState::Done;
+                g.0.save(&manifest_path)?;
+                if opts.progress {
+                    eprintln!("sweep: skip {} {} seed{}: finished meanwhile", run.spec, run.env, run.seed);
+                }
+                continue;
+            }
             if opts.progress {
                 eprintln!("sweep: start {} {} seed{}", run.spec, run.env, run.seed);
             }
