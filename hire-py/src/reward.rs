@@ -69,33 +69,35 @@ pub struct Reward {
     names: Vec<String>,
 }
 
-fn obs_data(what: &str, a: &Bound<'_, PyAny>, space: &ObsSpace, t: usize, n: usize) -> PyResult<ObsData> {
-    let mut want = vec![t, n];
-    want.extend_from_slice(&space.shape);
-    let check = |shape: &[usize]| {
-        if shape != want.as_slice() {
-            return Err(PyValueError::new_err(format!("{what}: expected shape {want:?}, got {shape:?}")));
-        }
-        Ok(())
-    };
-    match space.dtype {
+/// The values of an observation array of the space's dtype (finite where float), and its shape.
+fn obs_values(what: &str, a: &Bound<'_, PyAny>, dtype: ObsDtype) -> PyResult<(ObsData, Vec<usize>)> {
+    match dtype {
         ObsDtype::U8 => {
             let a: PyReadonlyArrayDyn<'_, u8> =
                 a.extract().map_err(|_| PyTypeError::new_err(format!("{what}: expected a uint8 array")))?;
-            check(a.shape())?;
-            Ok(ObsData::U8(a.as_array().iter().copied().collect()))
+            Ok((ObsData::U8(a.as_array().iter().copied().collect()), a.shape().to_vec()))
         }
         ObsDtype::F32 => {
             let a: PyReadonlyArrayDyn<'_, f32> =
                 a.extract().map_err(|_| PyTypeError::new_err(format!("{what}: expected a float32 array")))?;
-            check(a.shape())?;
             let v: Vec<f32> = a.as_array().iter().copied().collect();
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(PyValueError::new_err(format!("{what}: contains NaN or infinite values")));
             }
-            Ok(ObsData::F32(v))
+            Ok((ObsData::F32(v), a.shape().to_vec()))
         }
     }
+}
+
+/// `T x N` observations of `space` from an array of shape `(t, n, *space.shape)`.
+fn obs_data(what: &str, a: &Bound<'_, PyAny>, space: &ObsSpace, t: usize, n: usize) -> PyResult<ObsData> {
+    let (data, shape) = obs_values(what, a, space.dtype)?;
+    let mut want = vec![t, n];
+    want.extend_from_slice(&space.shape);
+    if shape != want {
+        return Err(PyValueError::new_err(format!("{what}: expected shape {want:?}, got {shape:?}")));
+    }
+    Ok(data)
 }
 
 fn matrix<T: Copy + numpy::Element>(what: &str, a: &PyReadonlyArray2<'_, T>, t: usize, n: usize) -> PyResult<Vec<T>> {
@@ -174,29 +176,24 @@ fn run(st: &mut State, r: &Rollout, train: bool) -> Result<hire_core::RewardMatr
 
 /// Every module's update parts, each a task of the workers' scope (the trainer's `beside`
 /// without PPO): with two workers two modules train side by side, or one module's GEMMs take
-/// both.
+/// both. Outside a pool of two or more they run in turn. The first error is returned.
 fn train_on(hook: &mut HybridReward, r: &Rollout) -> Result<()> {
     let jobs = hook.update_jobs(r);
-    let results: Vec<std::sync::Mutex<Result<()>>> = jobs.iter().map(|_| std::sync::Mutex::new(Ok(()))).collect();
-    rayon_scope(jobs, &results);
-    for m in results {
-        m.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner)?;
+    if rayon::current_thread_index().is_none() || rayon::current_num_threads() <= 1 {
+        return jobs.into_iter().try_for_each(|job| job());
     }
-    Ok(())
-}
-
-fn rayon_scope(jobs: Vec<hire_core::UpdateJob<'_>>, results: &[std::sync::Mutex<Result<()>>]) {
-    if rayon::current_num_threads() <= 1 || rayon::current_thread_index().is_none() {
-        for (job, slot) in jobs.into_iter().zip(results) {
-            *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = job();
-        }
-        return;
-    }
+    let first_error = Mutex::new(None);
     rayon::scope(|s| {
-        for (job, slot) in jobs.into_iter().zip(results) {
-            s.spawn(move |_| *slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = job());
+        for job in jobs {
+            let first_error = &first_error;
+            s.spawn(move |_| {
+                if let Err(e) = job() {
+                    first_error.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get_or_insert(e);
+                }
+            });
         }
     });
+    first_error.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner).map_or(Ok(()), Err)
 }
 
 fn to_array(m: hire_core::RewardMatrix) -> PyResult<Array2<f32>> {
@@ -219,7 +216,6 @@ impl Reward {
     /// `config_json` maps reward names to config fields over their defaults (`{"re3": {"latent":
     /// 512}}`); module `k` of the spec gets seed `seed + 1000 (k + 1)`, as in `hire run`.
     #[new]
-    #[allow(clippy::too_many_arguments)]
     fn new(
         spec: &str,
         obs_shape: Vec<usize>,
@@ -338,19 +334,7 @@ impl Reward {
     fn warmup(&self, py: Python<'_>, observations: Bound<'_, PyAny>) -> PyResult<()> {
         let mut st = self.lock()?;
         let len = st.obs_space.len();
-        let data = match st.obs_space.dtype {
-            ObsDtype::U8 => {
-                let a: PyReadonlyArrayDyn<'_, u8> =
-                    observations.extract().map_err(|_| PyTypeError::new_err("observations: expected a uint8 array"))?;
-                ObsData::U8(a.as_array().iter().copied().collect())
-            }
-            ObsDtype::F32 => {
-                let a: PyReadonlyArrayDyn<'_, f32> = observations
-                    .extract()
-                    .map_err(|_| PyTypeError::new_err("observations: expected a float32 array"))?;
-                ObsData::F32(a.as_array().iter().copied().collect())
-            }
-        };
+        let (data, _) = obs_values("observations", &observations, st.obs_space.dtype)?;
         if data.is_empty() || !data.len().is_multiple_of(len) {
             return Err(PyValueError::new_err(format!(
                 "observations: expected a whole number of observations of {len} values"
