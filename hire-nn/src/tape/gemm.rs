@@ -5,7 +5,18 @@
 //! (here, and `chain.rs`'s `dense_forward`) vouch for its precondition, each in a local `unsafe`
 //! block.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use super::activations::{Act, act_backward_plain, bias_act_plain};
+
+/// Floating-point operations (`2 m n k` a product) of every tape matrix product so far, in all
+/// threads: a profiling counter, one relaxed add per product (a product is microseconds or more).
+static FLOPS: AtomicU64 = AtomicU64::new(0);
+
+/// See [`FLOPS`].
+pub(super) fn flops() -> u64 {
+    FLOPS.load(Ordering::Relaxed)
+}
 
 fn parallelism() -> gemm::Parallelism {
     match candle_core::utils::get_num_threads() {
@@ -160,6 +171,7 @@ impl Out {
     // The unsafe call: gemm takes raw strided pointers (operand bounds are checked first).
     #[allow(unsafe_code)]
     fn gemm_add(self, rs: usize, m: usize, n: usize, k: usize, a: Mat<'_>, b: Mat<'_>, add: bool) {
+        FLOPS.fetch_add(2 * (m * n * k) as u64, Ordering::Relaxed);
         assert!(a.fits(m, k) && b.fits(k, n), "tape: matmul operand out of bounds");
         // SAFETY: every index gemm reads is inside the operand slices (checked above); it writes
         // the m x n block at self.0 with row stride rs, inside the caller's output (`gemm_into`

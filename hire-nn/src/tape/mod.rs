@@ -113,6 +113,13 @@ pub fn backward(loss: &Tensor, tapes: impl IntoIterator<Item = Tape>) -> Result<
     Ok(grads)
 }
 
+/// Floating-point operations the tape's matrix products have done so far in this process (all
+/// threads, `2 m n k` a product): divide a difference by a time for the GFLOP/s of a phase, as
+/// `hire-rewards`' `profile_reward` example does.
+pub fn gemm_flops() -> u64 {
+    gemm::flops()
+}
+
 #[cfg(test)]
 mod tests {
     use candle_core::{Device, Tensor};
