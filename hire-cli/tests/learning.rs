@@ -125,6 +125,25 @@ fn intrinsic_only_noveld_covers_more_cells_than_a_random_policy() {
     assert!(cells >= 2.0 * random, "NovelD alone covers {cells:.1} cells per episode, random {random:.1}");
 }
 
+/// ICM's forward-model error pays a turn in place again and again on MiniGrid's egocentric views
+/// (docs/study-minigrid.md §13), and intrinsic-only the paper's ICM covers no more cells than a
+/// random policy (measured on MultiRoom-N4-S5 at 100k steps: 4.0-4.9 cells per episode over 5
+/// seeds, random 5.2). hire's `icm.first_visit` gate pays each state once an episode; measured
+/// 10.2-12.5 cells with it.
+#[test]
+fn intrinsic_only_icm_explores_once_its_first_visit_gate_stops_paying_spins() {
+    let random = random_cells("MultiRoom-N4-S5");
+    let cells = |first_visit: bool| {
+        let tmp = tempfile::tempdir().unwrap();
+        let gate = format!("icm.first_visit={first_visit}");
+        run("icm", "MultiRoom-N4-S5", 100_000, 0, &["--set", "mode=intrinsic", "--set", &gate], tmp.path());
+        metrics_last(tmp.path())["explore_cells"].as_f64().expect("explore_cells in metrics.jsonl")
+    };
+    let (plain, gated) = (cells(false), cells(true));
+    assert!(gated >= 1.5 * random, "ICM with its first-visit gate covers {gated:.1} cells, random {random:.1}");
+    assert!(gated >= 2.0 * plain, "gated ICM covers {gated:.1} cells, the paper's ICM {plain:.1}");
+}
+
 /// The exploration diagnostic: an intrinsic-only RE3 run (no extrinsic reward at all) visits
 /// clearly more distinct cells per episode of FourRooms than a uniform-random policy does
 /// (measured: ~31 against ~9 after 100k steps).

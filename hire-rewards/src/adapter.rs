@@ -670,7 +670,8 @@ mod tests {
         assert!(e.contains("unknown field `lattent`") && e.contains("`latent`"), "{e}");
     }
 
-    /// ICM (and RIDE) and RND share one config type; their defaults differ in `obs_norm` only.
+    /// RIDE and RND share one config type, their defaults differ in `obs_norm` only; ICM's adds
+    /// its `first_visit` switch.
     #[test]
     fn icm_and_rnd_defaults_keep_their_json() {
         let shared = |obs_norm: &str| {
@@ -687,7 +688,9 @@ mod tests {
                 "weight_init": "orthogonal",
             })
         };
-        assert_eq!(default_config::<crate::Icm>(), shared("none"));
+        let mut icm = shared("none");
+        icm["first_visit"] = false.into();
+        assert_eq!(default_config::<crate::Icm>(), icm);
         assert_eq!(default_config::<crate::Ride>(), shared("none"));
         assert_eq!(default_config::<crate::Rnd>(), shared("rms"));
     }

@@ -8,7 +8,7 @@
 //! `phi` is ICM's embedding, trained after scoring by ICM's loss, inverse and forward dynamics
 //! weighted 1:1 with the forward target detached (`CE(IDM(phi(s_t), phi(s_{t+1})), a_t) +
 //! MSE(FDM(phi(s_t), a_t), sg[phi(s_{t+1})])`); this module reuses ICM's networks and loss
-//! ([`Curiosity`]) and its configuration ([`RideConfig`] is [`IcmConfig`]). The paper trains
+//! ([`Curiosity`]) and its configuration's shared fields ([`RideConfig`]). The paper trains
 //! `phi` by `L_inv + L_fw`; its official code weights them 0.1 : 10 and lets the forward loss
 //! move `phi(s_{t+1})` too. hire keeps ICM's loss (README, faithfulness table): one embedding
 //! rule for both rewards, and a target the forward loss cannot pull, since a forward loss that
@@ -24,14 +24,15 @@
 use hire_core::{Result, Rollout};
 use rand::rngs::StdRng;
 
-use crate::adapter::{Batch, Formula, Io, Loss, Module, Setup};
+use crate::adapter::{Batch, Formula, Io, Loss, Module, Setup, TrainedConfig};
 use crate::common::{PairRows, to_vec};
-use crate::icm::{Curiosity, IcmConfig};
+use crate::icm::{Curiosity, IcmNorms};
 use crate::knn::sq_dist;
 use crate::visits::EpisodicCounts;
 
-/// RIDE configuration: ICM's, for the same embedding (`rwd_norm` normalises RIDE's reward).
-pub type RideConfig = IcmConfig;
+/// RIDE configuration: ICM's shared fields and defaults, for the same embedding (`rwd_norm`
+/// normalises RIDE's reward).
+pub type RideConfig = TrainedConfig<IcmNorms>;
 
 /// The RIDE reward from embeddings `e` (`dim` per row; row `k` is `phi(s_t)` of transition `k`,
 /// row `next_idx[k]` its `phi(s_{t+1})`) and the episodic counts `N_ep(s_{t+1})`.
@@ -59,8 +60,8 @@ impl Formula for Impact {
     type Prepared = PairRows;
     const NAME: &'static str = "ride";
 
-    fn build(s: &mut Setup<'_>, cfg: &RideConfig) -> Result<Self> {
-        Ok(Self { embedding: Curiosity::build(s, cfg)?, counts: EpisodicCounts::new(s.ctx.num_envs) })
+    fn build(s: &mut Setup<'_>, _cfg: &RideConfig) -> Result<Self> {
+        Ok(Self { embedding: Curiosity::build(s)?, counts: EpisodicCounts::new(s.ctx.num_envs) })
     }
 
     /// Counts the rollout's visits.
@@ -72,11 +73,11 @@ impl Formula for Impact {
     }
 
     fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<PairRows> {
-        self.embedding.prepare(io, r)
+        Ok(io.pairs(r))
     }
 
-    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, g: &mut StdRng) -> Result<Loss> {
-        self.embedding.loss(io, p, r, b, g)
+    fn loss(&self, io: &Io<'_>, p: &PairRows, r: &Rollout, b: &Batch<'_>, _: &mut StdRng) -> Result<Loss> {
+        self.embedding.loss(io, p, r, b)
     }
 
     memory_field!(counts);
