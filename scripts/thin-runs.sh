@@ -6,17 +6,23 @@
 #
 # Removes checkpoints, logs, the CSV copy of the metrics and TensorBoard event files (the same
 # numbers again), then keeps every EVERY-th line of each metrics.jsonl (updates 0, EVERY,
-# 2 EVERY, ... and always the last line, which the tables read; 8 by default, 1 keeps them all).
+# 2 EVERY, ... and always the last line, which the tables read; 8 by default, 1 keeps them all),
+# in every finished run (one with a summary.json).
 # The curves read at most 100 points, and a 1M-step run logs ~1,000 updates. Idempotent: a study
 # continued later thins only what is new (a thinned file's updates are already multiples).
 set -euo pipefail
 dir="${1:?usage: scripts/thin-runs.sh DIR [EVERY]}"
 every="${2:-8}"
 [[ -d "$dir" ]] || { echo "thin-runs: $dir is not a directory" >&2; exit 2; }
-find "$dir" -type d -name checkpoints -prune -exec rm -rf {} +
-find "$dir" \( -name metrics.csv -o -name 'events.out.tfevents.*' -o -name '*.log' \) -delete
-find "$dir" -type d -empty -delete
-find "$dir" -name metrics.jsonl -print0 | while IFS= read -r -d '' f; do
+# Only finished runs (a summary.json) are thinned: a run still going keeps its checkpoints and
+# its open metrics file (rewriting that file under a running writer would lose its later lines),
+# so a sweep may go on in the same directory meanwhile.
+find "$dir" -name summary.json -print0 | while IFS= read -r -d '' s; do
+    run="$(dirname "$s")"
+    rm -rf "$run/checkpoints"
+    rm -f "$run/metrics.csv" "$run"/events.out.tfevents.* "$run"/*.log
+    f="$run/metrics.jsonl"
+    [[ -f "$f" ]] || continue
     awk -v every="$every" '{ line[NR] = $0 } END {
         for (i = 1; i <= NR; i++) {
             u = -1
@@ -24,3 +30,7 @@ find "$dir" -name metrics.jsonl -print0 | while IFS= read -r -d '' f; do
             if (u % every == 0 || i == NR) print line[i]
         } }' "$f" > "$f.thin" && mv "$f.thin" "$f"
 done
+# The sweep's per-run logs (`logs/`) go too, a running one's included: its writer keeps the file
+# open, and logs are never committed.
+find "$dir" -path '*/logs/*' -name '*.log' -delete
+find "$dir" -type d -empty -delete

@@ -86,6 +86,18 @@ fn product_of_n_r_i_with_defaults_solves_keycorridor_s3r3_within_1m_steps() {
     assert_solves_in_study_shape("P(N,R,I)", "KeyCorridorS3R3");
 }
 
+/// The fusion that fails MultiRoom-N4-S5 with the paper's ICM (docs/study-minigrid.md §4:
+/// `C(N,R,I)` 0.00-0.03 over 5 seeds at 1M steps; ICM pays turning in place, §13) learns it with
+/// ICM's first-visit gate (§13: 0.92-0.99 at 1M steps on 5 seeds, 0.9 reached at 370-500k).
+#[test]
+fn cycle_n_r_i_with_icms_first_visit_gate_solves_multiroom_n4_s5_within_1m_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let gate = ["--set", "icm.first_visit=true"];
+    let s = run_shaped("C(N,R,I)", "MultiRoom-N4-S5", (32, 32), 1_000_000, 0, &gate, tmp.path());
+    let success = s["success_rate"].as_f64().unwrap();
+    assert!(success >= 0.8, "C(N,R,I), gated ICM, on MultiRoom-N4-S5: last-100-episode success {success:.2}");
+}
+
 /// `spec` on `env` with hire's defaults in the study's shape (32 envs x 32 steps, 1M steps, seed
 /// 0) ends with a last-100-episode success of at least 0.8.
 fn assert_solves_in_study_shape(spec: &str, env: &str) {
