@@ -88,7 +88,7 @@ fn product_of_n_r_i_with_defaults_solves_keycorridor_s3r3_within_1m_steps() {
 
 /// The fusion that fails MultiRoom-N4-S5 with the paper's ICM (docs/study-minigrid.md §4:
 /// `C(N,R,I)` 0.00-0.03 over 5 seeds at 1M steps; ICM pays turning in place, §13) learns it with
-/// ICM's first-visit gate (§13: 0.92-0.99 at 1M steps on 5 seeds, 0.9 reached at 370-500k).
+/// ICM's first-visit gate (§13: 0.96-0.99 at 1M steps on 5 seeds, 0.9 reached at 361-493k).
 #[test]
 fn cycle_n_r_i_with_icms_first_visit_gate_solves_multiroom_n4_s5_within_1m_steps() {
     let tmp = tempfile::tempdir().unwrap();
