@@ -161,11 +161,7 @@ impl Formula for CuriosityReward {
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Self::Prepared>)> {
         let (mut out, pairs) = self.nets.errors(io, r)?;
         if let Some(counts) = &mut self.first_visit {
-            let visits = match counts.visit_next_states(r) {
-                Some(v) => v,
-                None => counts.visit_next(r),
-            };
-            first_visits_only(&mut out, &visits);
+            first_visits_only(&mut out, &counts.visit_next_auto(r));
         }
         Ok((out, Some(pairs)))
     }

@@ -134,16 +134,15 @@ impl Formula for NoveltyDifference {
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Rows>)> {
         let PairRows { x, next_idx } = io.pairs(r);
         let (nov, target) = self.novelty(io, &x)?;
-        let by_state = if self.count == CountKey::Obs { None } else { self.counts.visit_next_states(r) };
-        let visits = match by_state {
-            Some(v) => v,
-            None if self.count != CountKey::State => self.counts.visit_next(r),
-            None => {
-                return Err(Error::Config(
+        let visits = match self.count {
+            CountKey::Auto => self.counts.visit_next_auto(r),
+            CountKey::Obs => self.counts.visit_next(r),
+            CountKey::State => self.counts.visit_next_states(r).ok_or_else(|| {
+                Error::Config(
                     "noveld.count = \"state\": this env keeps no full states (MiniGrid does); use \"auto\" or \"obs\""
                         .into(),
-                ));
-            }
+                )
+            })?,
         };
         let out = novelty_difference(&nov, &next_idx, &visits, self.alpha);
         Ok((out, Some(Rows { x, next_idx, target })))

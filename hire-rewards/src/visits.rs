@@ -64,6 +64,15 @@ impl EpisodicCounts {
         self.visit_next_by(r, |k| obs_hash(&r.obs, len, k), |k| obs_hash(&r.next_obs, len, k))
     }
 
+    /// By full states where the rollout has them, else by observations (NovelD's
+    /// `count = "auto"`, ICM's `first_visit` gate).
+    pub fn visit_next_auto(&mut self, r: &Rollout) -> Vec<u32> {
+        match self.visit_next_states(r) {
+            Some(v) => v,
+            None => self.visit_next(r),
+        }
+    }
+
     /// [`visit_next`](Self::visit_next) with states keyed by the env's full-state keys
     /// ([`Rollout::state_keys`]), which tell apart cells that look alike; `None` when the
     /// rollout has none.
