@@ -10,43 +10,10 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
-use hire_core::{ActionSpace, Device, IntrinsicReward, ObsData, ObsSpace, RewardContext, Rollout, registry};
+use hire_core::ObsSpace;
 
-fn rollout(steps: usize, envs: usize, space: &ObsSpace, seed: u64) -> Rollout {
-    let len = space.len();
-    let high = space.high as u64 + 1;
-    let mut r = Rollout::new(steps, envs, space.clone(), ActionSpace { n: 7 });
-    let mut s = seed | 1;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        s
-    };
-    let frames: Vec<u8> = (0..(steps + 1) * envs * len).map(|_| (next() % high) as u8).collect();
-    let n = steps * envs;
-    r.obs = ObsData::U8(frames[..n * len].to_vec());
-    r.next_obs = ObsData::U8(frames[envs * len..].to_vec());
-    for k in 0..n {
-        r.actions[k] = (next() % 7) as u32;
-        // Every env starts one episode per rollout, so repeated rollouts keep memories bounded.
-        r.episode_start[k] = k / envs == (k % envs * 7) % steps;
-    }
-    r
-}
-
-fn build(name: &str, steps: usize, envs: usize, space: &ObsSpace) -> Box<dyn IntrinsicReward> {
-    let ctx = RewardContext {
-        obs_space: space.clone(),
-        action_space: ActionSpace { n: 7 },
-        num_envs: envs,
-        num_steps: steps,
-        seed: 1,
-        device: Device::Cpu,
-    };
-    let e = registry::reward(name).expect("registered");
-    (e.build)(&ctx, &(e.default_config)()).expect("builds")
-}
+mod fixtures;
+use fixtures::{build, rollout};
 
 fn bench(c: &mut Criterion) {
     let presets = [

@@ -8,30 +8,11 @@ use hire_rewards as _;
 
 use std::time::Instant;
 
-use hire_core::{ActionSpace, Device, ObsData, ObsSpace, RewardContext, Rollout, registry};
+use hire_core::{ObsSpace, registry};
 use hire_nn::tape::gemm_flops;
 
-/// A random rollout; every env starts one episode in it (as the criterion bench's).
-fn rollout(steps: usize, envs: usize, space: &ObsSpace) -> Rollout {
-    let len = space.len();
-    let mut r = Rollout::new(steps, envs, space.clone(), ActionSpace { n: 7 });
-    let mut s = 43u64;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        s
-    };
-    let frames: Vec<u8> = (0..(steps + 1) * envs * len).map(|_| (next() % 11) as u8).collect();
-    let n = steps * envs;
-    r.obs = ObsData::U8(frames[..n * len].to_vec());
-    r.next_obs = ObsData::U8(frames[envs * len..].to_vec());
-    for k in 0..n {
-        r.actions[k] = (next() % 7) as u32;
-        r.episode_start[k] = k / envs == (k % envs * 7) % steps;
-    }
-    r
-}
+#[path = "../benches/fixtures/mod.rs"]
+mod fixtures;
 
 /// Runs `f` and returns its seconds and the GFLOP the tape's products did meanwhile.
 fn measure(f: impl FnOnce()) -> (f64, f64) {
@@ -47,23 +28,12 @@ fn main() {
     let envs: usize = args.get(3).map_or(16, |s| s.parse().expect("envs: a number"));
     let reps: usize = std::env::var("REPS").map_or(5, |s| s.parse().expect("REPS: a number"));
     let space = ObsSpace::image(7, 7, 3, 10.0);
-    let ctx = RewardContext {
-        obs_space: space.clone(),
-        action_space: ActionSpace { n: 7 },
-        num_envs: envs,
-        num_steps: steps,
-        seed: 1,
-        device: Device::Cpu,
-    };
-    let e = match registry::reward(name) {
-        Ok(e) => e,
-        Err(err) => {
-            eprintln!("profile_reward: {err}");
-            std::process::exit(2);
-        }
-    };
-    let mut m = (e.build)(&ctx, &(e.default_config)()).expect("the default config builds");
-    let r = rollout(steps, envs, &space);
+    if let Err(err) = registry::reward(name) {
+        eprintln!("profile_reward: {err}");
+        std::process::exit(2);
+    }
+    let mut m = fixtures::build(name, steps, envs, &space);
+    let r = fixtures::rollout(steps, envs, &space, 42);
     m.compute(&r).expect("compute");
     m.update(&r).expect("update");
     let mut sum = [0.0f64; 4];
