@@ -22,26 +22,12 @@ os.environ.setdefault("RAYON_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import hire  # noqa: E402
+from minigrid_rollouts import rollout  # noqa: E402
 
 ENV_ID = sys.argv[1] if len(sys.argv) > 1 else "MiniGrid-MultiRoom-N4-S5-v0"
 NAMES = sys.argv[2].split(",") if len(sys.argv) > 2 else ["icm", "e3b", "ngu", "re3"]
 T, N, ROLLOUTS = 32, 32, 40
 NETS = {"encoder": "espeholt", "latent": 128}
-
-
-def rollout(envs, obs, actions):
-    """Steps `envs` through `actions` (T x N) from `obs`: the samples and the last observation."""
-    o = np.empty((T, N, 7, 7, 3), np.uint8)
-    no = np.empty_like(o)
-    te = np.zeros((T, N), bool)
-    tr = np.zeros((T, N), bool)
-    for t in range(T):
-        o[t] = obs
-        obs, _, te[t], tr[t], _ = envs.step(actions[t])
-        no[t] = obs
-    s = dict(observations=o, actions=actions, rewards=np.zeros((T, N), np.float32), terminateds=te,
-             truncateds=tr, next_observations=no)
-    return s, obs
 
 
 def main():

@@ -170,3 +170,55 @@ fn intrinsic_only_re3_covers_more_cells_than_a_random_policy() {
     assert!(states >= cells, "{states} states < {cells} cells");
     assert!(cells >= 2.0 * random, "RE3 alone covers {cells:.1} cells per episode, random {random:.1}");
 }
+
+/// `reward` alone (`mode = "intrinsic"`, espeholt at latent 128 for it too) on `env`, 100k steps,
+/// seed 0: its cells per episode over the last 100 episodes, and a random policy's.
+fn intrinsic_only_cells(reward: &str, env: &str) -> (f64, f64) {
+    let tmp = tempfile::tempdir().unwrap();
+    let (enc, lat) = (format!("{reward}.encoder=espeholt"), format!("{reward}.latent=128"));
+    run(reward, env, 100_000, 0, &["--set", &enc, "--set", &lat, "--set", "mode=intrinsic"], tmp.path());
+    let cells = metrics_last(tmp.path())["explore_cells"].as_f64().expect("explore_cells in metrics.jsonl");
+    (cells, random_cells(env))
+}
+
+/// PseudoCounts (NGU's episodic part on its own) explores: measured 9.6-10.0 cells per episode of
+/// MultiRoom-N4-S5 after 100k steps over seeds 0-2, random 5.2 (docs/study-minigrid.md §9).
+#[test]
+fn intrinsic_only_pseudocounts_covers_more_cells_than_a_random_policy() {
+    let (cells, random) = intrinsic_only_cells("pseudocounts", "MultiRoom-N4-S5");
+    assert!(cells >= 1.5 * random, "PseudoCounts alone covers {cells:.1} cells per episode, random {random:.1}");
+}
+
+/// RIDE's impact bonus, divided by the episodic count of the exact view, explores FourRooms'
+/// open rooms (measured: 23.9 cells per episode after 100k steps, seed 0, random 9.4), though on
+/// MultiRoom-N4-S5 it stays near a random policy (§9: 1.1-1.2x).
+#[test]
+fn intrinsic_only_ride_covers_more_cells_than_a_random_policy() {
+    let (cells, random) = intrinsic_only_cells("ride", "FourRooms");
+    assert!(cells >= 2.0 * random, "RIDE alone covers {cells:.1} cells per episode, random {random:.1}");
+}
+
+/// RND and Disagreement, lifelong bonuses without an episodic part, explore no more than a
+/// random policy on the study's envs at 100k steps (§9: 0.9-1.0x on MultiRoom-N4-S5; on FourRooms
+/// RND 1.3x, Disagreement 0.9x), so their tests are the other half of what a bonus must do: added
+/// to the extrinsic reward it does not stop PPO learning a sparse task (measured on DoorKey-5x5,
+/// seed 0: success 1.00 and return 0.955 with RND, 1.00 and 0.957 with Disagreement).
+/// Extrinsic-only PPO solves DoorKey-5x5 too (§1), so these pin no exploration, only that the
+/// bonus does not get in the way, as §1's literal mixing did (success 0.03-0.05).
+fn assert_solves_doorkey_5x5_with_the_extrinsic_reward(reward: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let (enc, lat) = (format!("{reward}.encoder=espeholt"), format!("{reward}.latent=128"));
+    let s = run(reward, "DoorKey-5x5", 500_000, 0, &["--set", &enc, "--set", &lat], tmp.path());
+    let (ret, success) = (s["return_mean"].as_f64().unwrap(), s["success_rate"].as_f64().unwrap());
+    assert!(ret >= 0.8 && success >= 0.9, "{reward}: last-100-episode return {ret:.3}, success {success:.2}");
+}
+
+#[test]
+fn rnd_with_the_extrinsic_reward_solves_doorkey_5x5_within_500k_steps() {
+    assert_solves_doorkey_5x5_with_the_extrinsic_reward("rnd");
+}
+
+#[test]
+fn disagreement_with_the_extrinsic_reward_solves_doorkey_5x5_within_500k_steps() {
+    assert_solves_doorkey_5x5_with_the_extrinsic_reward("disagreement");
+}

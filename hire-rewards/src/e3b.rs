@@ -9,6 +9,19 @@
 //! Deviation from RLeXplore (README, faithfulness table): the ellipsoid is reset *before* scoring
 //! the first state of a new episode (`episode_start`); the library scores it against the previous
 //! episode. HIRE table: obs RMS, reward RMS.
+//!
+//! The first state of an episode: against the fresh ellipsoid its bonus is `|phi(s_0)|^2 /
+//! lambda`, the largest the episode pays, and no action chose it (the env's reset did).
+//! `zero_first = true` pays it nothing, as the official E3B code does (its actor sets `b = 0` at
+//! an episode's first step); the state still enters `C`. `false` pays it, as the formula above
+//! reads.
+//!
+//! The features' scale: inverse dynamics puts no bound on `|phi|`, and on MiniGrid it grows ~60x
+//! while the embedding trains, so the raw bonus spans five orders of magnitude and a running-std
+//! normaliser leaves most steps ~0 (docs/study-minigrid.md §14). `unit_features = true` (hire's
+//! extension) scores `phi / |phi|`, which bounds the bonus by `1 / lambda` and keeps what it
+//! measures, the direction of `phi` against those seen this episode. Both switches are off by
+//! default: the paper's formula.
 
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
@@ -30,6 +43,11 @@ pub struct E3bConfig {
     pub net: Network,
     /// Ridge of the covariance, `C_0 = lambda I`.
     pub lambda: f32,
+    /// Pay the first state of an episode nothing (the official code) instead of `|phi|^2 / lambda`.
+    pub zero_first: bool,
+    /// hire's extension: score `phi / |phi|` instead of `phi`, so the bonus lies in `[0, 1 /
+    /// lambda]` whatever scale the inverse-dynamics features grow to.
+    pub unit_features: bool,
     #[serde(flatten)]
     pub train: Training,
 }
@@ -37,7 +55,14 @@ pub struct E3bConfig {
 impl Default for E3bConfig {
     fn default() -> Self {
         let norms = Norms::new(ObsNorm::Rms, RewardNorm::Rms);
-        Self { norms, net: Network::default(), lambda: 0.1, train: Training::default() }
+        Self {
+            norms,
+            net: Network::default(),
+            lambda: 0.1,
+            zero_first: false,
+            unit_features: false,
+            train: Training::default(),
+        }
     }
 }
 
@@ -54,6 +79,8 @@ impl ModuleConfig for E3bConfig {
 pub struct Elliptical {
     pub net: InverseDynamics,
     pub ell: Ellipsoids,
+    zero_first: bool,
+    unit_features: bool,
 }
 
 /// The E3B module.
@@ -66,13 +93,24 @@ impl Formula for Elliptical {
 
     fn build(s: &mut Setup<'_>, cfg: &E3bConfig) -> Result<Self> {
         let net = InverseDynamics::new(s)?;
-        Ok(Self { net, ell: Ellipsoids::new(s.ctx.num_envs, s.latent, cfg.lambda, &s.dev)? })
+        let ell = Ellipsoids::new(s.ctx.num_envs, s.latent, cfg.lambda, &s.dev)?;
+        Ok(Self { net, ell, zero_first: cfg.zero_first, unit_features: cfg.unit_features })
     }
 
     /// Updates the ellipsoids.
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<Self::Prepared>)> {
-        let h = self.net.embed(io, &io.normalise(r.obs.as_ref()))?;
-        Ok((self.ell.score(&h, &r.episode_start, r.num_steps)?, None))
+        let mut h = self.net.embed(io, &io.normalise(r.obs.as_ref()))?;
+        if self.unit_features {
+            for row in h.chunks_mut(self.ell.dim) {
+                let norm = row.iter().map(|x| x * x).sum::<f32>().sqrt().max(1e-8);
+                row.iter_mut().for_each(|x| *x /= norm);
+            }
+        }
+        let mut bonus = self.ell.score(&h, &r.episode_start, r.num_steps)?;
+        if self.zero_first {
+            bonus.iter_mut().zip(&r.episode_start).filter(|(_, start)| **start).for_each(|(b, _)| *b = 0.0);
+        }
+        Ok((bonus, None))
     }
 
     fn prepare(&self, io: &Io<'_>, r: &Rollout) -> Result<PairRows> {

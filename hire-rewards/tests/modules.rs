@@ -220,3 +220,55 @@ fn ngu_is_episodic_times_clipped_lifelong_factor() {
         b.update(&r).unwrap();
     }
 }
+
+/// E3B's `zero_first` (the official code's `b = 0` at an episode's first step) pays every episode
+/// start nothing and leaves every other bonus as it was: the ellipsoid still takes the first
+/// state in, so the later bonuses are the ones without the switch.
+#[test]
+fn e3b_zero_first_pays_episode_starts_nothing_and_keeps_the_rest() {
+    let c = ctx(4, 6);
+    let cfg = |zero: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "zero_first": zero});
+    let (mut plain, mut zeroed) = (build("e3b", &c, cfg(false)), build("e3b", &c, cfg(true)));
+    for u in 0..3 {
+        let mut r = rollout(4, 6, u, None);
+        r.update = u;
+        let (a, b) = (plain.compute(&r).unwrap(), zeroed.compute(&r).unwrap());
+        for (k, &start) in r.episode_start.iter().enumerate() {
+            if start {
+                assert_eq!(b.data[k], 0.0, "rollout {u} row {k}");
+                // What it drops: the bonus against a fresh ellipsoid, |phi|^2 / lambda.
+                assert!(a.data[k] > 0.0, "rollout {u} row {k}: {}", a.data[k]);
+            } else {
+                assert!((a.data[k] - b.data[k]).abs() <= 1e-6 * a.data[k].abs().max(1.0), "row {k}");
+            }
+        }
+        plain.update(&r).unwrap();
+        zeroed.update(&r).unwrap();
+    }
+}
+
+/// E3B's `unit_features` scores `phi / |phi|`: against the fresh ellipsoid of an episode's first
+/// state the bonus is then exactly `1 / lambda`, and no bonus leaves `[0, 1 / lambda]`, whatever
+/// the features' own scale (without it, the first state pays `|phi|^2 / lambda`).
+#[test]
+fn e3b_unit_features_bound_the_bonus_by_one_over_lambda() {
+    let c = ctx(4, 6);
+    let lambda = 0.1f32;
+    let cfg =
+        |unit: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "lambda": lambda, "unit_features": unit});
+    let (mut unit, mut raw) = (build("e3b", &c, cfg(true)), build("e3b", &c, cfg(false)));
+    for u in 0..3 {
+        let mut r = rollout(4, 6, u, None);
+        r.update = u;
+        let (a, b) = (unit.compute(&r).unwrap(), raw.compute(&r).unwrap());
+        for (k, &start) in r.episode_start.iter().enumerate() {
+            assert!((0.0..=1.0 / lambda * (1.0 + 1e-4)).contains(&a.data[k]), "rollout {u} row {k}: {}", a.data[k]);
+            if start {
+                assert!((a.data[k] - 1.0 / lambda).abs() <= 1e-3, "rollout {u} row {k}: {}", a.data[k]);
+                assert!((b.data[k] - 1.0 / lambda).abs() > 1e-2, "unnormalised features of unit norm? {}", b.data[k]);
+            }
+        }
+        unit.update(&r).unwrap();
+        raw.update(&r).unwrap();
+    }
+}
