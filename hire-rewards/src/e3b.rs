@@ -16,7 +16,7 @@
 //! an episode's first step); the state still enters `C`. `false` pays it, as the formula above
 //! reads.
 //!
-//! The features' scale: inverse dynamics puts no bound on `|phi|`, and on MiniGrid it grows ~60x
+//! The features' scale: inverse dynamics puts no bound on `|phi|`, and on MiniGrid `|phi|^2` grows ~65x
 //! while the embedding trains, so the raw bonus spans five orders of magnitude and a running-std
 //! normaliser leaves most steps ~0 (docs/study-minigrid.md §14). `unit_features = true` (hire's
 //! extension) scores `phi / |phi|`, which bounds the bonus by `1 / lambda` and keeps what it
