@@ -5,8 +5,8 @@
 # thread), then a table of distinct cells per episode over the last 100 episodes against a
 # uniform-random policy's (`hire env coverage`, 1000 episodes).
 #
-#   scripts/coverage-grid.sh                                  # every config, env and seed
-#   CONFIGS="e3b icm-fv" SEEDS="0 1 2" scripts/coverage-grid.sh
+#   scripts/coverage-grid.sh                      # the table of §15: every config, env and seed
+#   CONFIGS="e3b icm:first_visit=true" SEEDS="0 1 2" scripts/coverage-grid.sh
 #
 # A config is a reward's name, or NAME:KEY=VALUE[,KEY=VALUE] for module settings (e.g.
 # `icm:first_visit=true`). Variables: CONFIGS, ENVS, SEEDS (space-separated), STEPS, HIRE (a
@@ -15,7 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-CONFIGS="${CONFIGS:-icm icm:first_visit=true e3b e3b:zero_first=true pseudocounts ride rnd disagreement ngu re3 noveld}"
+CONFIGS="${CONFIGS:-e3b:unit_features=true,zero_first=true noveld icm icm:first_visit=true e3b pseudocounts ride rnd disagreement}"
 ENVS="${ENVS:-MultiRoom-N4-S5 DoorKey-8x8 KeyCorridorS3R3}"
 SEEDS="${SEEDS:-0 1 2 3 4}"
 STEPS="${STEPS:-100000}"
