@@ -37,8 +37,9 @@ if [[ -z "${HIRE:-}" ]]; then
     HIRE=target/release/hire
 fi
 
+# Every module, so that a spec of any of them (`ride`, `noveld`, ...) gets the same networks.
 nets=(--set network=espeholt)
-for m in ngu re3 icm e3b; do
+for m in ngu re3 icm e3b rnd noveld ride pseudocounts disagreement; do
     nets+=(--set "$m.encoder=espeholt" --set "$m.latent=128")
 done
 
