@@ -6,16 +6,18 @@
 # uniform-random policy's (`hire env coverage`, 1000 episodes).
 #
 #   scripts/coverage-grid.sh                      # the table of §15: every config, env and seed
-#   CONFIGS="e3b icm:first_visit=true" SEEDS="0 1 2" scripts/coverage-grid.sh
+#   CONFIGS="e3b icm:first_visit=false" SEEDS="0 1 2" scripts/coverage-grid.sh
 #
 # A config is a reward's name, or NAME:KEY=VALUE[,KEY=VALUE] for module settings (e.g.
-# `icm:first_visit=true`). Variables: CONFIGS, ENVS, SEEDS (space-separated), STEPS, HIRE (a
+# `icm:first_visit=false`). Variables: CONFIGS, ENVS, SEEDS (space-separated), STEPS, HIRE (a
 # binary; otherwise this checkout's release build), OUT (scratch directory for the runs, never
 # committed; a run with a `done` marker is skipped, so the grid can be continued).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-CONFIGS="${CONFIGS:-e3b:unit_features=true,zero_first=true noveld icm icm:first_visit=true e3b pseudocounts ride rnd disagreement}"
+# hire's defaults include ICM's first-visit gate and E3B's two switches; `icm:first_visit=false` and
+# `e3b:unit_features=false,zero_first=false` are the papers' formulas.
+CONFIGS="${CONFIGS:-e3b noveld icm:first_visit=false icm e3b:unit_features=false,zero_first=false pseudocounts ride rnd disagreement}"
 ENVS="${ENVS:-MultiRoom-N4-S5 DoorKey-8x8 KeyCorridorS3R3}"
 SEEDS="${SEEDS:-0 1 2 3 4}"
 STEPS="${STEPS:-100000}"

@@ -88,14 +88,14 @@ fn product_of_n_r_i_with_defaults_solves_keycorridor_s3r3_within_1m_steps() {
 
 /// The fusion that fails MultiRoom-N4-S5 with the paper's ICM (docs/study-minigrid.md §4:
 /// `C(N,R,I)` 0.00-0.03 over 5 seeds at 1M steps; ICM pays turning in place, §13) learns it with
-/// ICM's first-visit gate (§13: 0.96-0.99 at 1M steps on 5 seeds, 0.9 reached at 361-493k).
+/// hire's defaults, whose ICM pays a state's first visit only (§13: 0.96-0.99 at 1M steps on 5
+/// seeds, 0.9 reached at 361-493k).
 #[test]
-fn cycle_n_r_i_with_icms_first_visit_gate_solves_multiroom_n4_s5_within_1m_steps() {
+fn cycle_n_r_i_with_defaults_solves_multiroom_n4_s5_within_1m_steps() {
     let tmp = tempfile::tempdir().unwrap();
-    let gate = ["--set", "icm.first_visit=true"];
-    let s = run_shaped("C(N,R,I)", "MultiRoom-N4-S5", (32, 32), 1_000_000, 0, &gate, tmp.path());
+    let s = run_shaped("C(N,R,I)", "MultiRoom-N4-S5", (32, 32), 1_000_000, 0, &[], tmp.path());
     let success = s["success_rate"].as_f64().unwrap();
-    assert!(success >= 0.8, "C(N,R,I), gated ICM, on MultiRoom-N4-S5: last-100-episode success {success:.2}");
+    assert!(success >= 0.8, "C(N,R,I) on MultiRoom-N4-S5: last-100-episode success {success:.2}");
 }
 
 /// `spec` on `env` with hire's defaults in the study's shape (32 envs x 32 steps, 1M steps, seed
@@ -154,6 +154,25 @@ fn intrinsic_only_icm_explores_once_its_first_visit_gate_stops_paying_spins() {
     let (plain, gated) = (cells(false), cells(true));
     assert!(gated >= 1.5 * random, "ICM with its first-visit gate covers {gated:.1} cells, random {random:.1}");
     assert!(gated >= 2.0 * plain, "gated ICM covers {gated:.1} cells, the paper's ICM {plain:.1}");
+}
+
+/// E3B's raw bonus spans five orders of magnitude on MiniGrid and the reward RMS leaves ~0 for
+/// most steps (docs/study-minigrid.md §14); hire's defaults score unit-length features and pay an
+/// episode's first state nothing. Intrinsic-only on MultiRoom-N4-S5, 100k steps, seed 0 (§15):
+/// 10.3 cells per episode with the defaults, 7.3 with the paper's formula (both switches off),
+/// random 5.2.
+#[test]
+fn intrinsic_only_e3b_with_defaults_explores_more_than_the_papers_formula() {
+    let random = random_cells("MultiRoom-N4-S5");
+    let cells = |switches: &[&str]| {
+        let tmp = tempfile::tempdir().unwrap();
+        run("e3b", "MultiRoom-N4-S5", 100_000, 0, &[&["--set", "mode=intrinsic"], switches].concat(), tmp.path());
+        metrics_last(tmp.path())["explore_cells"].as_f64().expect("explore_cells in metrics.jsonl")
+    };
+    let paper = cells(&["--set", "e3b.unit_features=false", "--set", "e3b.zero_first=false"]);
+    let hire = cells(&[]);
+    assert!(hire >= 1.6 * random, "E3B with hire's defaults covers {hire:.1} cells, random {random:.1}");
+    assert!(hire >= 1.2 * paper, "E3B with hire's defaults covers {hire:.1} cells, the paper's formula {paper:.1}");
 }
 
 /// The exploration diagnostic: an intrinsic-only RE3 run (no extrinsic reward at all) visits

@@ -689,7 +689,7 @@ mod tests {
             })
         };
         let mut icm = shared("none");
-        icm["first_visit"] = false.into();
+        icm["first_visit"] = true.into();
         assert_eq!(default_config::<crate::Icm>(), icm);
         assert_eq!(default_config::<crate::Ride>(), shared("none"));
         assert_eq!(default_config::<crate::Rnd>(), shared("rms"));

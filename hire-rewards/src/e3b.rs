@@ -20,8 +20,9 @@
 //! while the embedding trains, so the raw bonus spans five orders of magnitude and a running-std
 //! normaliser leaves most steps ~0 (docs/study-minigrid.md §14). `unit_features = true` (hire's
 //! extension) scores `phi / |phi|`, which bounds the bonus by `1 / lambda` and keeps what it
-//! measures, the direction of `phi` against those seen this episode. Both switches are off by
-//! default: the paper's formula.
+//! measures, the direction of `phi` against those seen this episode. Both switches are on by
+//! default (with them E3B explores and learns where it did not, §14); `false` for both is the
+//! paper's formula.
 
 use hire_core::norm::{ObsNorm, RewardNorm};
 use hire_core::{Result, Rollout};
@@ -43,10 +44,11 @@ pub struct E3bConfig {
     pub net: Network,
     /// Ridge of the covariance, `C_0 = lambda I`.
     pub lambda: f32,
-    /// Pay the first state of an episode nothing (the official code) instead of `|phi|^2 / lambda`.
+    /// Pay the first state of an episode nothing (the official code; the default) instead of
+    /// `|phi|^2 / lambda`.
     pub zero_first: bool,
-    /// hire's extension: score `phi / |phi|` instead of `phi`, so the bonus lies in `[0, 1 /
-    /// lambda]` whatever scale the inverse-dynamics features grow to.
+    /// hire's extension (the default): score `phi / |phi|` instead of `phi`, so the bonus lies in
+    /// `[0, 1 / lambda]` whatever scale the inverse-dynamics features grow to.
     pub unit_features: bool,
     #[serde(flatten)]
     pub train: Training,
@@ -59,8 +61,8 @@ impl Default for E3bConfig {
             norms,
             net: Network::default(),
             lambda: 0.1,
-            zero_first: false,
-            unit_features: false,
+            zero_first: true,
+            unit_features: true,
             train: Training::default(),
         }
     }

@@ -9,12 +9,14 @@
 //! is detached (the library lets the forward loss pull the target embedding, which can collapse
 //! it). HIRE table: obs none (/max), reward RMS.
 //!
-//! hire's extension, off by default (`first_visit = false` is the formula above): with
+//! hire's extension, on by default (`first_visit = false` is the paper's formula above): with
 //! `first_visit = true`, `I_t` is paid only where `s_{t+1}` is visited for the first time in its
 //! episode, `I_t * 1[N_ep(s_{t+1}) = 1]`, NovelD's gate counted as NovelD's `count = "auto"` (the
 //! env's full state where it keeps one, else the observation). On MiniGrid's egocentric views a
 //! turn shows cells the forward model cannot know, so ICM pays turning in place over and over
-//! (docs/study-minigrid.md §13); the gate pays each (cell, direction) once an episode.
+//! (docs/study-minigrid.md §13); the gate pays each (cell, direction) once an episode. With it,
+//! ICM explores more than a random policy and the fusions of N, R, I hold on MultiRoom (§13,
+//! §16), which is why it is the default.
 
 use std::path::Path;
 
@@ -43,8 +45,8 @@ pub struct IcmConfig {
     pub norms: Norms,
     #[serde(flatten)]
     pub net: Network,
-    /// hire's extension (module docs): pay `I_t` on the first visit of `s_{t+1}` in its episode
-    /// only. Off: the paper's formula.
+    /// hire's extension (module docs; the default): pay `I_t` on the first visit of `s_{t+1}`
+    /// in its episode only. `false`: the paper's formula.
     pub first_visit: bool,
     #[serde(flatten)]
     pub train: Training,
@@ -52,7 +54,7 @@ pub struct IcmConfig {
 
 impl Default for IcmConfig {
     fn default() -> Self {
-        Self { norms: IcmNorms::NORMS, net: Network::default(), first_visit: false, train: Training::default() }
+        Self { norms: IcmNorms::NORMS, net: Network::default(), first_visit: true, train: Training::default() }
     }
 }
 

@@ -168,7 +168,10 @@ fn save_then_load_restores_identical_rewards() {
 #[test]
 fn icm_prediction_error_falls_and_inverse_accuracy_rises() {
     let c = ctx(16, 8);
-    let mut m = Icm::new(&c, IcmConfig { net: Network::with_latent(64), ..IcmConfig::default() }).unwrap();
+    // The paper's formula: the first-visit gate counts each call's visits, and this test scores one
+    // rollout again and again.
+    let cfg = IcmConfig { net: Network::with_latent(64), first_visit: false, ..IcmConfig::default() };
+    let mut m = Icm::new(&c, cfg).unwrap();
     let r = rollout(16, 8, 3, None);
     let accuracy = |m: &mut Icm| m.update(&r).unwrap().losses.iter().find(|l| l.0 == "inverse_accuracy").unwrap().1;
     let acc0 = accuracy(&mut m);
@@ -227,7 +230,8 @@ fn ngu_is_episodic_times_clipped_lifelong_factor() {
 #[test]
 fn e3b_zero_first_pays_episode_starts_nothing_and_keeps_the_rest() {
     let c = ctx(4, 6);
-    let cfg = |zero: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "zero_first": zero});
+    let cfg =
+        |zero: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "zero_first": zero, "unit_features": false});
     let (mut plain, mut zeroed) = (build("e3b", &c, cfg(false)), build("e3b", &c, cfg(true)));
     for u in 0..3 {
         let mut r = rollout(4, 6, u, None);
@@ -254,8 +258,7 @@ fn e3b_zero_first_pays_episode_starts_nothing_and_keeps_the_rest() {
 fn e3b_unit_features_bound_the_bonus_by_one_over_lambda() {
     let c = ctx(4, 6);
     let lambda = 0.1f32;
-    let cfg =
-        |unit: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "lambda": lambda, "unit_features": unit});
+    let cfg = |unit: bool| serde_json::json!({"latent": 16, "rwd_norm": "none", "lambda": lambda, "unit_features": unit, "zero_first": false});
     let (mut unit, mut raw) = (build("e3b", &c, cfg(true)), build("e3b", &c, cfg(false)));
     for u in 0..3 {
         let mut r = rollout(4, 6, u, None);

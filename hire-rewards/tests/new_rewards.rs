@@ -103,9 +103,10 @@ fn registry_lists_the_new_rewards_by_name_only() {
     let cfg = |n: &str| (registry::reward(n).unwrap().default_config)();
     assert_eq!(cfg("noveld")["alpha"], 0.5);
     assert_eq!(cfg("disagreement")["ensemble_size"], 5);
-    // RIDE takes ICM's config, less ICM's own `first_visit` switch (off by default).
+    // RIDE takes ICM's config, less ICM's own `first_visit` gate (on by default; RIDE divides by
+    // its own episodic count instead).
     let mut icm = cfg("icm");
-    assert_eq!(icm.as_object_mut().unwrap().remove("first_visit"), Some(serde_json::json!(false)));
+    assert_eq!(icm.as_object_mut().unwrap().remove("first_visit"), Some(serde_json::json!(true)));
     assert_eq!(cfg("ride"), icm);
     let e = registry::reward("disagreement").unwrap();
     let mut bad = (e.default_config)();
