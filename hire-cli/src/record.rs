@@ -4,7 +4,8 @@
 //!
 //! `rollouts/u0000/` holds one rollout: `observations` and `next_observations`
 //! (`T x N x obs_shape`), `actions` (int64), `rewards` (float32), `terminateds`, `truncateds`
-//! and `episode_start` (bool), each `T x N`; what the hook returned: `intrinsic` (the fused
+//! and `episode_start` (bool), each `T x N`; `state_keys` and `next_state_keys` (uint64, `T x N`)
+//! where a module counts the env's full states (ICM's first-visit gate, NovelD); what the hook returned: `intrinsic` (the fused
 //! `f(I)`, before `beta` and the trainer's return scaling) and `intrinsic_<reward>` per module;
 //! and `meta.json` (`update`, `t0`). `rollouts/warmup_0000.npy` ... are the warm-up's
 //! observation batches in the order the modules saw them. Every file is written to a temporary
@@ -58,6 +59,10 @@ fn f32_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
+fn u64_bytes(v: &[u64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
 fn bool_bytes(v: &[bool]) -> Vec<u8> {
     v.iter().map(|&b| b as u8).collect()
 }
@@ -83,6 +88,10 @@ impl<H: RewardHook> Recording<H> {
         write_npy(&dir.join("terminateds.npy"), "|b1", &tn, &bool_bytes(&r.terminated))?;
         write_npy(&dir.join("truncateds.npy"), "|b1", &tn, &bool_bytes(&r.truncated))?;
         write_npy(&dir.join("episode_start.npy"), "|b1", &tn, &bool_bytes(&r.episode_start))?;
+        if !r.state_keys.is_empty() {
+            write_npy(&dir.join("state_keys.npy"), "<u8", &tn, &u64_bytes(&r.state_keys))?;
+            write_npy(&dir.join("next_state_keys.npy"), "<u8", &tn, &u64_bytes(&r.next_state_keys))?;
+        }
         write_npy(&dir.join("intrinsic.npy"), "<f4", &tn, &f32_bytes(&out.fused.data))?;
         for (name, part) in self.inner.component_names().iter().zip(&out.parts) {
             write_npy(&dir.join(format!("intrinsic_{name}.npy")), "<f4", &tn, &f32_bytes(&part.data))?;

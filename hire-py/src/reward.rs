@@ -59,6 +59,12 @@ pub struct Samples<'py> {
     truncateds: PyReadonlyArray2<'py, bool>,
     #[pyo3(item)]
     next_observations: Bound<'py, PyAny>,
+    /// Keys of the env's full states of `s_t` and `s_{t+1}`, or `None` (the wrapper passes both
+    /// or neither): what ICM's first-visit gate and NovelD count where given, else observations.
+    #[pyo3(item)]
+    state_keys: Option<PyReadonlyArray2<'py, u64>>,
+    #[pyo3(item)]
+    next_state_keys: Option<PyReadonlyArray2<'py, u64>>,
 }
 
 /// `spec`'s reward modules and fusion tree for `num_envs` envs.
@@ -139,6 +145,10 @@ impl Reward {
         }
         r.terminated = matrix("terminateds", &s.terminateds, t, n)?;
         r.truncated = matrix("truncateds", &s.truncateds, t, n)?;
+        if let (Some(k), Some(next)) = (&s.state_keys, &s.next_state_keys) {
+            r.state_keys = matrix("state_keys", k, t, n)?;
+            r.next_state_keys = matrix("next_state_keys", next, t, n)?;
+        }
         r.episode_start[..n].copy_from_slice(&st.start);
         for k in n..t * n {
             r.episode_start[k] = r.terminated[k - n] || r.truncated[k - n];

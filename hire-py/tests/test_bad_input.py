@@ -118,6 +118,10 @@ BAD_SAMPLES = [
     (dict(terminateds=np.full((T, N), 2)), TypeError, "terminateds"),
     (dict(truncateds=np.zeros((T + 1, N), bool)), ValueError, "truncateds"),
     (dict(observations=object()), ValueError, "observations"),
+    (dict(state_keys=np.zeros((T, N), np.uint64)), KeyError, "next_state_keys"),
+    (dict(state_keys=np.zeros((T, N + 1), np.uint64), next_state_keys=np.zeros((T, N), np.uint64)), ValueError,
+     "state_keys"),
+    (dict(state_keys=np.zeros((T, N)), next_state_keys=np.zeros((T, N))), TypeError, "integer keys"),
 ]
 
 

@@ -131,3 +131,21 @@ def test_worker_threads_do_not_change_the_numbers() -> None:
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="threads"):
         hire.IntrinsicReward("re3", OBS, ACT, N, threads=0)
+
+
+def test_icms_gate_counts_the_given_state_keys() -> None:
+    """ICM pays a state's first visit in its episode only (hire's default gate): given one key for
+    every next state, each env's episode pays its first step and nothing after; given distinct
+    keys, every step pays."""
+    (s,) = rollouts(1, seed=5)
+    assert not (s["terminateds"] | s["truncateds"]).any()
+    same = dict(s, state_keys=np.zeros((T, N), np.uint64), next_state_keys=np.ones((T, N), np.uint64))
+    keys = np.arange(T * N, dtype=np.uint64).reshape(T, N)
+    distinct = dict(s, state_keys=keys, next_state_keys=keys + T * N)
+    # Raw forward errors: the reward RMS would scale the two rollouts differently.
+    cfg = {**SMALL, "icm.rwd_norm": "none"}
+    r_same = hire.IntrinsicReward("icm", OBS, ACT, N, config=cfg, seed=1).compute(same, sync=False)
+    r_distinct = hire.IntrinsicReward("icm", OBS, ACT, N, config=cfg, seed=1).compute(distinct, sync=False)
+    assert np.all(r_same[0] == r_distinct[0]) and np.all(r_distinct[0] != 0)
+    assert np.all(r_same[1:] == 0)
+    assert np.all(r_distinct != 0)

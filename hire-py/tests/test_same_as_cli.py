@@ -68,6 +68,11 @@ def test_intrinsic_reward_matches_hire_run(tmp_path: Path, spec: str, env: str, 
         assert json.loads((d / "meta.json").read_text()) == {"update": u, "t0": u * 32}
         samples = {k: np.load(d / f"{k}.npy") for k in
                    ("observations", "actions", "rewards", "terminateds", "truncateds", "next_observations")}
+        # ICM's first-visit gate counts the env's full states in the run: give the same keys.
+        assert (d / "state_keys.npy").exists() == ("I" in spec)
+        for k in ("state_keys", "next_state_keys"):
+            if (d / f"{k}.npy").exists():
+                samples[k] = np.load(d / f"{k}.npy")
         ended += int(samples["terminateds"].sum() + samples["truncateds"].sum())
         got = irs.compute(samples, sync=True)
         want = np.load(d / "intrinsic.npy")

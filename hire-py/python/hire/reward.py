@@ -14,6 +14,8 @@ from . import _hire
 __all__ = ["IntrinsicReward"]
 
 _SAMPLE_KEYS = ("observations", "actions", "rewards", "terminateds", "truncateds", "next_observations")
+# Optional: keys of the env's full states (`hire run --record-rollouts` writes them).
+_STATE_KEYS = ("state_keys", "next_state_keys")
 
 
 def _nested_config(config: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
@@ -189,6 +191,20 @@ class IntrinsicReward:
             out[k] = np.ascontiguousarray(a, dtype=np.bool_)
         for k in ("observations", "next_observations"):
             out[k] = self._obs(k, out[k], (t, n))
+        given = [k for k in _STATE_KEYS if samples.get(k) is not None]
+        if given and len(given) != len(_STATE_KEYS):
+            raise KeyError(f"samples: {given} without {[k for k in _STATE_KEYS if k not in given]}; give both or neither")
+        for k in _STATE_KEYS:
+            if not given:
+                out[k] = None
+                continue
+            a = _to_numpy(k, samples[k])
+            if a.shape != (t, n):
+                raise ValueError(f"samples[{k!r}]: expected shape {(t, n)}, got {a.shape}")
+            if a.dtype.kind not in "iu":
+                raise TypeError(f"samples[{k!r}]: expected integer keys, got dtype {a.dtype}")
+            # Keys are 64-bit hashes: a signed array keeps their bits.
+            out[k] = np.ascontiguousarray(a.astype(np.uint64, copy=False))
         return out
 
     def _obs(self, name: str, a: np.ndarray, lead: tuple[int, ...]) -> np.ndarray:
@@ -212,7 +228,11 @@ class IntrinsicReward:
         ``samples`` holds ``observations`` and ``next_observations`` ``(T, N, *obs_shape)``
         (``next_observations[t]`` the true next observation, the final one where an episode
         ended: SAME_STEP's ``final_obs``), ``actions``, ``rewards``, ``terminateds`` and
-        ``truncateds`` ``(T, N)``; NumPy arrays or torch tensors. Rows are watched in order
+        ``truncateds`` ``(T, N)``; NumPy arrays or torch tensors. Optionally ``state_keys`` and
+        ``next_state_keys`` ``(T, N)`` integers, a key of each env's full state at ``t`` and
+        ``t + 1`` (equal keys, equal states): ICM's first-visit gate and NovelD's episodic count
+        count those where given, else the observations (on MiniGrid alike views at different
+        cells are then one state). Rows are watched in order
         (episodic memories), scored with the networks as they were, fused, and with
         ``sync=True`` the modules then train on the same rollout (else call ``update``).
         """
