@@ -38,6 +38,8 @@ pub struct MiniGridVec {
     same_step: bool,
     /// NEXT_STEP: the env ended its episode in the last step and resets in the next.
     pending: Vec<bool>,
+    /// SAME_STEP: the state key of each env's last state where the last step ended its episode.
+    final_keys: Vec<u64>,
     /// Dynamic-Obstacles' three actions; the other families take MiniGrid's seven.
     n_actions: usize,
 }
@@ -77,7 +79,14 @@ impl MiniGridVec {
         })?;
         let shape = if fully_observable { [proto.width(), proto.height(), 3] } else { [7, 7, 3] };
         let n_actions = proto.n_actions() as usize;
-        Ok(Self { envs: vec![proto; num_envs], shape, same_step, pending: vec![false; num_envs], n_actions })
+        Ok(Self {
+            envs: vec![proto; num_envs],
+            shape,
+            same_step,
+            pending: vec![false; num_envs],
+            final_keys: vec![0; num_envs],
+            n_actions,
+        })
     }
 
     #[getter]
@@ -183,6 +192,8 @@ impl MiniGridVec {
         let mut trunc = Array1::<bool>::from_elem(n, false);
         let mut fin = self.same_step.then(|| (Array4::<u8>::zeros((n, h, w, c)), Array1::<bool>::from_elem(n, false)));
         let (envs, pending, same_step) = (&mut self.envs, &mut self.pending, self.same_step);
+        let final_keys = &mut self.final_keys;
+        final_keys.fill(0);
         py.detach(|| {
             guard("step", || {
                 let obs = obs.as_slice_mut().ok_or_else(|| hire_core::Error::backend("obs buffer not contiguous"))?;
@@ -202,6 +213,7 @@ impl MiniGridVec {
                                 env.write_obs(&mut fo[i * len..(i + 1) * len]);
                                 fm[i] = true;
                             }
+                            final_keys[i] = env.state_key();
                             env.reset(None)?;
                         } else {
                             pending[i] = done;
@@ -214,6 +226,18 @@ impl MiniGridVec {
         })?;
         let fin = fin.map(|(o, m)| (o.into_pyarray(py), m.into_pyarray(py)));
         Ok((obs.into_pyarray(py), rew.into_pyarray(py), term.into_pyarray(py), trunc.into_pyarray(py), fin))
+    }
+
+    /// A 64-bit key of each env's full state now (grid, agent cell and direction, carried
+    /// object; equal states, equal keys): what `hire run` gives ICM's gate and NovelD.
+    fn state_keys<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        Array1::from_iter(self.envs.iter().map(MiniGridEnv::state_key)).into_pyarray(py)
+    }
+
+    /// SAME_STEP: the key of the last state of each env whose episode the last step ended (0
+    /// elsewhere; that env's `state_keys` is already its reset state's).
+    fn final_state_keys<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        Array1::from_vec(self.final_keys.clone()).into_pyarray(py)
     }
 
     /// The agents' directions (0 right, 1 down, 2 left, 3 up), as MiniGrid's `obs["direction"]`.

@@ -141,6 +141,21 @@ class MiniGridVectorEnv(VectorEnv):
                 raise ValueError(f"seed: each seed must be None or an int >= 0, got {s!r}")
         return [None if s is None else int(s) for s in seeds]
 
+    def state_keys(self) -> np.ndarray:
+        """A 64-bit key of each env's full state now, ``(num_envs,)`` ``uint64``: the grid's
+        cells and boxes, the agent's cell and direction and what it carries (not the step count).
+        Equal states give equal keys, so two cells with alike views get different ones. Pass the
+        keys before and after each step as ``state_keys`` / ``next_state_keys`` to
+        ``IntrinsicReward.compute`` and ICM's first-visit gate and NovelD count states as
+        ``hire run`` does; where an episode ended under SAME_STEP the next state's key is
+        ``final_state_keys()[i]``."""
+        return self._native.state_keys()
+
+    def final_state_keys(self) -> np.ndarray:
+        """Under SAME_STEP, the key of the last state of each env whose episode the last step
+        ended (``0`` for the others, whose ``state_keys()`` is already their next state's)."""
+        return self._native.final_state_keys()
+
     def _wrap(self, image: np.ndarray) -> Any:
         if self._obs_mode != "dict":
             return image
