@@ -237,7 +237,7 @@ impl MiniGridVec {
     /// SAME_STEP: the key of the last state of each env whose episode the last step ended (0
     /// elsewhere; that env's `state_keys` is already its reset state's).
     fn final_state_keys<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
-        Array1::from_vec(self.final_keys.clone()).into_pyarray(py)
+        PyArray1::from_slice(py, &self.final_keys)
     }
 
     /// The agents' directions (0 right, 1 down, 2 left, 3 up), as MiniGrid's `obs["direction"]`.

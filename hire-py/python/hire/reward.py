@@ -192,12 +192,12 @@ class IntrinsicReward:
         for k in ("observations", "next_observations"):
             out[k] = self._obs(k, out[k], (t, n))
         given = [k for k in _STATE_KEYS if samples.get(k) is not None]
-        if given and len(given) != len(_STATE_KEYS):
+        if not given:
+            out.update(dict.fromkeys(_STATE_KEYS))
+            return out
+        if len(given) != len(_STATE_KEYS):
             raise KeyError(f"samples: {given} without {[k for k in _STATE_KEYS if k not in given]}; give both or neither")
         for k in _STATE_KEYS:
-            if not given:
-                out[k] = None
-                continue
             a = _to_numpy(k, samples[k])
             if a.shape != (t, n):
                 raise ValueError(f"samples[{k!r}]: expected shape {(t, n)}, got {a.shape}")
