@@ -7,9 +7,9 @@
 Prints the frames, the distinct cells the agent stood on, the goal's cell, the map (a digit per
 cell: steps spent there, `#` for 10 or more, `G` the goal) and the steps spent on the goal's four
 neighbours. The agent is the red triangle of MiniGrid's renderer (drawn inside its highlighted
-view, so (255, 76, 76) and darker reds at small tiles), the goal its green square: so only for
-envs with no other red objects (Dynamic-Obstacles' balls are blue; a red door or key would be
-taken for the agent). Study §12 (Dynamic-Obstacles-16x16) reads the goal's neighbours. Needs
+view, so (255, 76, 76); the darker reds of its antialiased edge are left out), the goal its
+green square: so only for envs with no other red objects (Dynamic-Obstacles' balls are blue; a
+red door or key would be taken for the agent). Study §12 (Dynamic-Obstacles-16x16) reads the goal's neighbours. Needs
 numpy and Pillow (`pip install numpy pillow`).
 """
 
