@@ -6,7 +6,8 @@
 
 One markdown row per (env, candidate): seeds, final success per seed (summary.json), IQM success
 and IQM return with the 95% bootstrap CI of the success over seeds, and the exploration
-diagnostic of the last update (metrics.jsonl: distinct cells / states per episode), averaged
+diagnostic of the last update (metrics.jsonl: distinct cells / states per episode, and rooms
+entered where the runs log them), averaged
 over seeds. The statistics are hire's own rliable implementation (`hire report --scores`, one
 case per env, one task, 2,000 resamples, seed 0); this script only gathers and prints.
 
@@ -95,16 +96,23 @@ def main():
             returns.setdefault(env, {})[key[1]] = [s["return_mean"] for s in sums]
             cells = sum(r.get("explore_cells", 0.0) for r in last) / len(last)
             states = sum(r.get("explore_states", 0.0) for r in last) / len(last)
-            rows.append((key, len(sums), cells, states))
+            # Rooms entered per episode: logged by runs since the metric was added.
+            room_runs = [r["explore_rooms"] for r in last if r.get("explore_rooms") is not None]
+            rooms = sum(room_runs) / len(room_runs) if room_runs else None
+            rows.append((key, len(sums), cells, states, rooms, len(room_runs)))
     s_agg, r_agg = aggregate(success), aggregate(returns)
+    with_rooms = any(row[4] is not None for row in rows)
     print("| env | candidate | seeds | success per seed | IQM success [95% CI] | IQM return "
-          "| cells / states per episode (mean over seeds) |")
-    print("|---|---|---|---|---|---|---|")
-    for (env, spec), n, cells, states in rows:
+          "| cells / states per episode (mean over seeds) |" + (" rooms per episode |" if with_rooms else ""))
+    print("|---|---|---|---|---|---|---|" + ("---|" if with_rooms else ""))
+    for (env, spec), n, cells, states, rooms, k in rows:
         iqm, lo, hi = s_agg[env][spec]
         per_seed = " / ".join(f"{x:.2f}" for x in success[env][spec])
+        extra = ""
+        if with_rooms:
+            extra = " n/a |" if rooms is None else f" {rooms:.2f}{'' if k == n else f' ({k} of {n} seeds)'} |"
         print(f"| {env} | `{spec}` | {n} | {per_seed} | {iqm:.2f} [{lo:.2f}, {hi:.2f}] | "
-              f"{r_agg[env][spec][0]:.3f} | {cells:.1f} / {states:.1f} |")
+              f"{r_agg[env][spec][0]:.3f} | {cells:.1f} / {states:.1f} |" + extra)
 
 
 if __name__ == "__main__":

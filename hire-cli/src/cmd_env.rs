@@ -35,7 +35,7 @@ pub enum EnvCommand {
         #[arg(long, default_value_t = 32)]
         tile: usize,
     },
-    /// Exploration of a uniform-random policy: distinct cells and states per episode (the
+    /// Exploration of a uniform-random policy: distinct cells, states and rooms per episode (the
     /// baseline an intrinsic-only run must beat), mean return and success rate.
     Coverage {
         #[arg(long)]
@@ -57,6 +57,7 @@ pub struct RandomCoverage {
     pub episodes: u64,
     pub cells: f64,
     pub states: f64,
+    pub rooms: f64,
     pub ret: f64,
     pub success: f64,
 }
@@ -68,7 +69,7 @@ pub fn random_coverage(env: &mut dyn hire_core::VecEnv, episodes: u64, seed: u64
     let a = env.action_space().n as u32;
     let mut rng = hire_ppo::rng::Pcg32::new(seed, 4);
     env.reset(seed)?;
-    let (mut done, mut cells, mut states, mut ret, mut success) = (0u64, 0.0, 0.0, 0.0, 0.0);
+    let (mut done, mut cells, mut states, mut rooms, mut ret, mut success) = (0u64, 0.0, 0.0, 0.0, 0.0, 0.0);
     let mut actions = vec![0u32; n];
     while done < episodes {
         actions.iter_mut().for_each(|x| *x = rng.below(a));
@@ -81,13 +82,21 @@ pub fn random_coverage(env: &mut dyn hire_core::VecEnv, episodes: u64, seed: u64
                 done += 1;
                 cells += f64::from(c.cells);
                 states += f64::from(c.states);
+                rooms += f64::from(c.rooms.unwrap_or(0));
                 ret += e.ret;
                 success += f64::from(u8::from(e.success));
             }
         }
     }
     let k = episodes.max(1) as f64;
-    Ok(RandomCoverage { episodes, cells: cells / k, states: states / k, ret: ret / k, success: success / k })
+    Ok(RandomCoverage {
+        episodes,
+        cells: cells / k,
+        states: states / k,
+        rooms: rooms / k,
+        ret: ret / k,
+        success: success / k,
+    })
 }
 
 pub fn run(a: EnvArgs) -> Result<(), Failure> {
@@ -127,10 +136,11 @@ pub fn run(a: EnvArgs) -> Result<(), Failure> {
             let mut v = hire_core::registry::make_env(&env, &opts)?;
             let c = random_coverage(v.as_mut(), episodes, seed)?;
             say!(
-                "{env}: uniform-random policy over {} episodes: {:.2} cells, {:.2} states per episode; return {:.3}, success {:.3}",
+                "{env}: uniform-random policy over {} episodes: {:.2} cells, {:.2} states, {:.2} rooms per episode; return {:.3}, success {:.3}",
                 c.episodes,
                 c.cells,
                 c.states,
+                c.rooms,
                 c.ret,
                 c.success
             );

@@ -52,6 +52,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let mut want_gif = a.gif.is_some();
     let mut returns = Vec::new();
     let mut successes = 0usize;
+    let mut rooms: Vec<u32> = Vec::new();
     let mut steps = 0u64;
     while returns.len() < a.episodes {
         if want_gif && let Some((h, w, data)) = env.render(0, a.tile) {
@@ -71,8 +72,15 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
         if let Some(ep) = env.finished().first() {
             returns.push(ep.ret);
             successes += usize::from(ep.success);
+            let explored = ep.coverage.map_or_else(String::new, |c| match c.rooms {
+                Some(r) => format!("  cells {}  rooms {r}", c.cells),
+                None => format!("  cells {}", c.cells),
+            });
+            if let Some(r) = ep.coverage.and_then(|c| c.rooms) {
+                rooms.push(r);
+            }
             say!(
-                "episode {:>3}: return {:.3}  length {}  {}",
+                "episode {:>3}: return {:.3}  length {}{explored}  {}",
                 returns.len(),
                 ep.ret,
                 ep.length,
@@ -103,5 +111,11 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
         if a.greedy { "greedy" } else { "sampled" },
         successes as f64 / n
     );
+    if !rooms.is_empty() {
+        // How far the episodes got, for envs with rooms (MultiRoom's chain above all).
+        let mean = f64::from(rooms.iter().sum::<u32>()) / rooms.len() as f64;
+        let (lo, hi) = (rooms.iter().min().copied().unwrap_or(0), rooms.iter().max().copied().unwrap_or(0));
+        say!("rooms entered per episode: mean {mean:.2}, min {lo}, max {hi}");
+    }
     Ok(())
 }

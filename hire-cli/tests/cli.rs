@@ -338,12 +338,30 @@ fn eval_loads_the_policy_only_and_needs_no_action_log() {
     };
     let before = eval(&dir);
     assert!(before.contains("3 episodes"), "{before}");
+    // Empty-5x5 is one room: every episode enters exactly it.
+    assert_eq!(before.matches("  rooms 1 ").count(), 3, "{before}");
+    assert!(before.contains("rooms entered per episode: mean 1.00, min 1, max 1"), "{before}");
     // Without the replay log (and the optimiser state, and the reward hook's state) eval plays the same.
     let ckpt = dir.join("checkpoints/last");
     std::fs::remove_file(ckpt.join("actions.bin")).unwrap();
     std::fs::remove_file(ckpt.join("optim.safetensors")).unwrap();
     std::fs::remove_dir_all(ckpt.join("hook")).unwrap();
     assert_eq!(eval(&dir), before);
+}
+
+/// A uniform-random policy on MultiRoom-N4-S5 (six rooms, minigrid's v0) sometimes opens the
+/// first door and walks through, rarely further: its rooms per episode lie above the start room's
+/// 1 and well below 6 (measured: 1.16 over 300 episodes).
+#[test]
+fn env_coverage_reports_rooms_entered() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = hire(&["env", "coverage", "--env", "MultiRoom-N4-S5", "--episodes", "300"], tmp.path());
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let all = out + &err;
+    let at = all.find(" rooms per episode").unwrap_or_else(|| panic!("a rooms figure: {all}"));
+    let rooms: f64 = all[..at].rsplit(' ').next().unwrap().parse().unwrap();
+    assert!((1.02..2.0).contains(&rooms), "{all}");
 }
 
 #[test]

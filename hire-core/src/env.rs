@@ -20,14 +20,18 @@ pub struct EpisodeStats {
     pub coverage: Option<Coverage>,
 }
 
-/// Exploration of one episode, independent of the task's goal: how many distinct places, and
-/// distinct (place, carried object, door states) combinations, the agent was in.
+/// Exploration of one episode, independent of the task's goal: how many distinct places,
+/// distinct (place, carried object, door states) combinations and distinct rooms the agent was in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Coverage {
     /// Distinct agent cells visited (the start cell included).
     pub cells: u32,
     /// Distinct (cell, carried object, state of every door) combinations visited.
     pub states: u32,
+    /// Distinct rooms entered, the start room included, where the env knows its rooms (native
+    /// MiniGrid: areas that walls and doors bound); `None` elsewhere and in older records.
+    #[serde(default)]
+    pub rooms: Option<u32>,
 }
 
 /// What the last step of a [`VecEnv`] gave besides observations: each env's reward and episode

@@ -48,7 +48,7 @@ pub mod trainer;
 
 pub use config::{IntNorm, Mixing, Network, Phase, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
-pub use metrics::{ComponentMetric, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
+pub use metrics::{ComponentMetric, CoverageMeans, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use policy::{Policy, load_policy};
 pub use tensorboard::EventWriter;
 pub use trainer::Trainer;

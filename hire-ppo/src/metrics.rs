@@ -57,18 +57,24 @@ impl EpisodeWindow {
         (Some(mean), Some(median), Some(success), Some(len))
     }
 
-    /// `(distinct cells, distinct states)` per episode, averaged over the window's episodes that
-    /// report coverage; `None` when none does.
-    pub fn coverage(&self) -> (Option<f64>, Option<f64>) {
+    /// Distinct cells, states and rooms per episode, each averaged over the window's episodes
+    /// that report it; `None` where none does.
+    pub fn coverage(&self) -> CoverageMeans {
         let c: Vec<_> = self.recent.iter().filter_map(|e| e.coverage).collect();
-        if c.is_empty() {
-            return (None, None);
-        }
-        let n = c.len() as f64;
-        let cells = c.iter().map(|v| f64::from(v.cells)).sum::<f64>() / n;
-        let states = c.iter().map(|v| f64::from(v.states)).sum::<f64>() / n;
-        (Some(cells), Some(states))
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        let cells: Vec<f64> = c.iter().map(|v| f64::from(v.cells)).collect();
+        let states: Vec<f64> = c.iter().map(|v| f64::from(v.states)).collect();
+        let rooms: Vec<f64> = c.iter().filter_map(|v| v.rooms.map(f64::from)).collect();
+        CoverageMeans { cells: mean(&cells), states: mean(&states), rooms: mean(&rooms) }
     }
+}
+
+/// [`EpisodeWindow::coverage`]: the window's mean exploration per episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverageMeans {
+    pub cells: Option<f64>,
+    pub states: Option<f64>,
+    pub rooms: Option<f64>,
 }
 
 /// Appends each record to `metrics.jsonl`, `metrics.csv` and a TensorBoard event file
@@ -109,6 +115,9 @@ const FIXED: [&str; 21] = [
 ];
 const TIME: [&str; 6] =
     ["time_env_s", "time_inference_s", "time_reward_compute_s", "time_reward_update_s", "time_ppo_s", "time_total_s"];
+/// Columns added after the first release of the layout, last so that a resumed run's older rows
+/// (one column short) still line up under the header.
+const LATER: [&str; 1] = ["explore_rooms"];
 
 impl MetricsWriter {
     /// Paths of the two files in `dir`.
@@ -169,7 +178,7 @@ impl MetricsWriter {
             cols.push(format!("{c}_mean"));
             cols.push(format!("{c}_std"));
         }
-        cols.extend(TIME.iter().map(|s| s.to_string()));
+        cols.extend(TIME.iter().chain(&LATER).map(|s| s.to_string()));
         cols.join(",")
     }
 
@@ -219,6 +228,7 @@ impl MetricsWriter {
         cols.extend(
             [t.env_s, t.inference_s, t.reward_compute_s, t.reward_update_s, t.ppo_s, t.total_s].map(|x| x.to_string()),
         );
+        cols.push(opt(r.explore_rooms));
         writeln!(self.csv, "{}", cols.join(",")).map_err(|e| Error::io("metrics.csv", e))?;
         self.events.write_record(r)?;
         self.flush()
@@ -243,6 +253,7 @@ mod tests {
             length_mean: Some(4.0),
             explore_cells: Some(7.5),
             explore_states: None,
+            explore_rooms: Some(3.0),
             policy_loss: 0.1,
             value_loss: 0.2,
             entropy: 1.9,
@@ -264,13 +275,14 @@ mod tests {
         use hire_core::Coverage;
         let mut w = EpisodeWindow::new(3);
         w.push(EpisodeStats { env: 0, ret: 0.0, length: 2, success: false, coverage: None });
-        assert_eq!(w.coverage(), (None, None));
-        for (cells, states) in [(10, 12), (4, 4), (1, 2), (7, 9)] {
-            let coverage = Some(Coverage { cells, states });
+        assert_eq!(w.coverage(), CoverageMeans { cells: None, states: None, rooms: None });
+        for (cells, states, rooms) in [(10, 12, Some(5)), (4, 4, Some(2)), (1, 2, None), (7, 9, Some(3))] {
+            let coverage = Some(Coverage { cells, states, rooms });
             w.push(EpisodeStats { env: 0, ret: 0.0, length: 2, success: false, coverage });
         }
-        // The window holds the last three: (4, 4), (1, 2), (7, 9).
-        assert_eq!(w.coverage(), (Some(4.0), Some(5.0)));
+        // The window holds the last three: (4, 4, 2), (1, 2, -), (7, 9, 3); rooms average over
+        // the two that have them (an episode from an older checkpoint has none).
+        assert_eq!(w.coverage(), CoverageMeans { cells: Some(4.0), states: Some(5.0), rooms: Some(2.5) });
     }
 
     #[test]

@@ -53,6 +53,10 @@ pub struct MetricsRecord {
     /// Distinct (cell, carried object, door states) per episode (mean over the window).
     #[serde(default)]
     pub explore_states: Option<f64>,
+    /// Distinct rooms entered per episode, the start room included (mean over the window; native
+    /// MiniGrid only): on MultiRoom, how far along the chain of rooms episodes get.
+    #[serde(default)]
+    pub explore_rooms: Option<f64>,
     pub policy_loss: f32,
     pub value_loss: f32,
     pub entropy: f32,

@@ -156,6 +156,7 @@ fn record(update: u64) -> MetricsRecord {
         length_mean: Some(40.0),
         explore_cells: Some(7.5),
         explore_states: None,
+        explore_rooms: None,
         policy_loss: -0.01 * u,
         value_loss: 0.2,
         entropy: 1.9 - 0.1 * u,

@@ -378,7 +378,7 @@ impl Trainer {
         time: Timing,
     ) -> MetricsRecord {
         let (return_mean, return_median, success_rate, length_mean) = self.st.episodes.summary();
-        let (explore_cells, explore_states) = self.st.episodes.coverage();
+        let coverage = self.st.episodes.coverage();
         MetricsRecord {
             update,
             global_step: self.st.global_step,
@@ -389,8 +389,9 @@ impl Trainer {
             return_median,
             success_rate,
             length_mean,
-            explore_cells,
-            explore_states,
+            explore_cells: coverage.cells,
+            explore_states: coverage.states,
+            explore_rooms: coverage.rooms,
             policy_loss: fit.stats.policy_loss,
             value_loss: fit.stats.value_loss,
             entropy: fit.stats.entropy,
