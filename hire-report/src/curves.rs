@@ -43,6 +43,9 @@ pub struct MetricsRow {
     /// Mean distinct (cell, carried object, door states) per episode over the last 100 episodes.
     #[serde(default)]
     pub explore_states: Option<f64>,
+    /// Mean distinct rooms entered per episode over the last 100 episodes.
+    #[serde(default)]
+    pub explore_rooms: Option<f64>,
 }
 
 /// Read a `metrics.jsonl`: its records in file order, and a warning per line that could not be
@@ -128,6 +131,10 @@ pub(crate) fn explore_finals(metrics: &[RunMetrics]) -> Option<BTreeMap<(String,
 enum Metric {
     Return,
     Success,
+    /// Exploration whatever the goal (`explore_cells`), where the runs log it.
+    Cells,
+    /// How far episodes get through a layout's rooms (`explore_rooms`), where the runs log it.
+    Rooms,
 }
 
 impl Metric {
@@ -135,6 +142,8 @@ impl Metric {
         match self {
             Metric::Return => r.return_mean,
             Metric::Success => r.success_rate,
+            Metric::Cells => r.explore_cells,
+            Metric::Rooms => r.explore_rooms,
         }
         .filter(|v| v.is_finite())
     }
@@ -142,13 +151,21 @@ impl Metric {
         match self {
             Metric::Return => "return",
             Metric::Success => "success",
+            Metric::Cells => "cells",
+            Metric::Rooms => "rooms",
         }
     }
     fn label(self) -> &'static str {
         match self {
             Metric::Return => "return (mean of the last 100 episodes)",
             Metric::Success => "success rate (last 100 episodes)",
+            Metric::Cells => "distinct cells per episode (last 100 episodes)",
+            Metric::Rooms => "rooms entered per episode (last 100 episodes)",
         }
+    }
+    /// Only some runs log it: candidates without a value are left out of the figure.
+    fn optional(self) -> bool {
+        matches!(self, Metric::Cells | Metric::Rooms)
     }
 }
 
@@ -282,7 +299,8 @@ fn emit(w: &mut Writer, name: &str, what: &str, label: &str, fig: &BandChart, cu
     Ok(format!("![{what}](plots/{name}.png) ([SVG](plots/{name}.svg), [CSV](tables/{name}.csv))\n\n"))
 }
 
-/// Return and success curves of one env, candidates in ranking order, coloured by strategy.
+/// Return and success curves of one env, and cells and rooms per episode where runs log them;
+/// candidates in ranking order, coloured by strategy.
 fn env_curves(
     w: &mut Writer,
     e: &EnvData,
@@ -292,7 +310,7 @@ fn env_curves(
 ) -> Result<String> {
     let cands: Vec<_> = e.ranked.iter().chain(&e.unscored).collect();
     let mut md = String::new();
-    for metric in [Metric::Return, Metric::Success] {
+    for metric in [Metric::Return, Metric::Success, Metric::Cells, Metric::Rooms] {
         let mut curves = Vec::new();
         for c in &cands {
             let mine: Vec<&RunMetrics> = runs.iter().filter(|r| r.env == e.env && r.spec == c.spec).collect();
@@ -300,6 +318,9 @@ fn env_curves(
                 continue;
             }
             let points = candidate_curve(&mine, metric, o)?;
+            if points.is_empty() && metric.optional() {
+                continue;
+            }
             let group = cats.iter().position(|x| x == &c.category).unwrap_or(cats.len());
             let peers: Vec<_> = cands.iter().filter(|d| d.category == c.category).collect();
             let i = peers.iter().position(|d| d.spec == c.spec).unwrap_or(0);

@@ -42,11 +42,18 @@ fn record(spec: &str, env: usize, seed: u64, u: usize, step: u64, last: bool, ex
     let mut line = format!(
         r#"{{"update":{u},"global_step":{step},"phase":"train","sps":100.0,"episodes":{u},"return_mean":{r},"success_rate":{success},"policy_loss":0.1,"components":[]"#
     );
-    // Only Cycle logs exploration (at its last update); extrinsic logs explicit nulls; files from
-    // before the fields existed have neither.
+    // Only Cycle logs exploration (from its 7th update on: the last value counts); extrinsic logs
+    // explicit nulls; files from before the fields existed have neither.
     if !explore {
-    } else if spec == "C(N,R)" && last {
-        write!(line, r#","explore_cells":{},"explore_states":{}"#, 10 + seed, 20 + 2 * seed).unwrap();
+    } else if spec == "C(N,R)" && (u >= 6 || last) {
+        write!(
+            line,
+            r#","explore_cells":{},"explore_states":{},"explore_rooms":{}"#,
+            10 + seed,
+            20 + 2 * seed,
+            2 + seed
+        )
+        .unwrap();
     } else if spec == "extrinsic" {
         line.push_str(r#","explore_cells":null,"explore_states":null"#);
     }
@@ -280,7 +287,21 @@ fn malformed_lines_warn_and_exploration_columns_appear_only_when_logged() {
     let old = std::fs::read_to_string(out2.join("tables/ranking-EnvA.csv")).unwrap();
     assert!(!old.contains("explore"), "{old}");
     assert!(out2.join("plots/curves-EnvA-return.png").is_file());
-    assert_eq!(s2.files.len(), s.files.len());
+    // Nor cells and rooms figures; with the fields, one per env each (PNG, SVG, CSV) with one
+    // line, the only candidate that logs them: at 1000 steps the mean of 10..13 and of 2..5.
+    assert!(!out2.join("plots/curves-EnvA-cells.svg").exists());
+    assert_eq!(s.files.len(), s2.files.len() + 2 * 3 * ENVS.len());
+    for (metric, want) in [("cells", 11.5), ("rooms", 3.5)] {
+        assert_eq!(svg_polylines(&out.join(format!("plots/curves-EnvA-{metric}.svg"))), 1, "{metric}");
+        let rows = curve_rows(&out.join(format!("tables/curves-EnvA-{metric}.csv")));
+        assert!(rows.iter().all(|r| r.0 == "C(N,R)" && r.1 >= 700.0), "{metric}: {rows:?}");
+        let (_, _, runs, [mean, iqm, lo, hi]) = row(&rows, "C(N,R)", 1000.0);
+        assert_eq!(*runs, 4, "{metric}");
+        assert!((mean - want).abs() < 1e-9 && (iqm - want).abs() < 1e-9, "{metric}: {rows:?}");
+        assert!(lo < iqm && iqm < hi, "{metric}: {rows:?}");
+    }
+    let md = std::fs::read_to_string(&s.report).unwrap();
+    assert!(md.contains("plots/curves-EnvB-rooms.png"), "the section links the rooms figure");
 }
 
 #[test]
