@@ -248,6 +248,51 @@ fn resumed_run_equals_uninterrupted_run() {
     assert!(gif.starts_with(b"GIF89a"));
 }
 
+/// The clock's checkpoints (`checkpoint_minutes`, here about every update) let a run killed
+/// outright (SIGKILL: no handler, no summary) resume, and saving them does not change the run:
+/// the resumed metrics equal those of a run that saved only at its end.
+#[test]
+fn a_killed_run_resumes_from_the_clocks_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let base = short("S(N,R)", "Empty-5x5", 5120);
+    let mut a = base.clone();
+    a.extend(["--set", "checkpoint_minutes=0", "--out", "a"].map(String::from));
+    let full = run_ok(&a, p);
+    let mut clock = base.clone();
+    clock.extend(["--set".into(), "checkpoint_minutes=0.00001".into()]);
+    let mut b = clock.clone();
+    b.extend(["--out".into(), "b".into()]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hire"))
+        .args(&b)
+        .current_dir(p)
+        .env("RAYON_NUM_THREADS", "1")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir_b = p.join("b/Empty-5x5/S(N,R)/seed0");
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 300 {
+        let lines = std::fs::read_to_string(dir_b.join("metrics.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if lines >= 3 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(dir_b.join("checkpoints/last/state.json").exists(), "a checkpoint before the end");
+    let killed_early = !dir_b.join("summary.json").exists();
+    if killed_early {
+        assert!(metrics(&dir_b).len() < metrics(&full).len());
+    }
+    let mut r = clock;
+    r.extend(["--resume".into(), dir_b.to_string_lossy().into_owned()]);
+    run_ok(&r, p);
+    assert_eq!(deterministic(&metrics(&dir_b)), deterministic(&metrics(&full)));
+    assert_eq!(summary(&dir_b)["return_mean"], summary(&full)["return_mean"]);
+}
+
 #[test]
 fn same_seed_gives_identical_metrics() {
     let tmp = tempfile::tempdir().unwrap();

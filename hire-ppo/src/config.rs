@@ -166,8 +166,12 @@ pub struct PpoConfig {
     /// an idle worker takes halves of large GEMMs and of Adam's passes (`hire_nn::par`); no GEMM
     /// spreads over threads by itself ([`crate::set_threads`]). Results do not depend on it.
     pub threads: usize,
-    /// Write a checkpoint every this many updates (0 = only at the end).
+    /// Write a checkpoint every this many updates (0 = only by the clock below and at the end).
     pub checkpoint_every: u64,
+    /// Also write one when this many minutes of wall time have passed since the last (0 = never
+    /// by the clock), so that a killed or crashed long run resumes from at most this far back
+    /// (`--resume`). Saving does not change the run.
+    pub checkpoint_minutes: f64,
     pub seed: u64,
 }
 
@@ -231,6 +235,7 @@ impl PpoConfig {
             warmup_steps: 0,
             threads: 0,
             checkpoint_every: 0,
+            checkpoint_minutes: 10.0,
             seed: 0,
         }
     }
@@ -458,6 +463,7 @@ impl PpoConfig {
             ("c_ext", self.c_ext),
             ("c_int", self.c_int),
             ("obs_scale", self.obs_scale),
+            ("checkpoint_minutes", self.checkpoint_minutes),
         ];
         for (f, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

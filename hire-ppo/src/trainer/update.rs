@@ -81,16 +81,20 @@ impl Trainer {
             self.start()?;
         }
         let mut saved_at = None;
+        let mut last_save = Instant::now();
         while self.st.global_step < total_steps {
             let rec = self.update()?;
             let stop = on_update(&rec).is_break();
             let every = self.cfg.checkpoint_every;
+            let minutes = self.cfg.checkpoint_minutes;
+            let due = (every > 0 && self.st.update.is_multiple_of(every))
+                || (minutes > 0.0 && last_save.elapsed().as_secs_f64() >= minutes * 60.0);
             if let Some(dir) = self.checkpoint_dir.clone()
-                && every > 0
-                && self.st.update.is_multiple_of(every)
+                && due
             {
                 self.save_checkpoint(&dir)?;
                 saved_at = Some(self.st.update);
+                last_save = Instant::now();
             }
             if stop {
                 break;
