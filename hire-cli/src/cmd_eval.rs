@@ -39,6 +39,7 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     }
     let rc = RunConfig::load(&a.dir, "hire eval")?;
     let ckpt = a.dir.join("checkpoints").join("last");
+    hire_ppo::Trainer::recover_checkpoint(&ckpt)?;
     if !ckpt.join("state.json").exists() {
         return Err(Failure::usage(format!("{} has no checkpoint (checkpoints/last)", a.dir.display())));
     }

@@ -171,6 +171,10 @@ fn resumed_config(a: &RunRequest, dir: &Path) -> Result<RunConfig, Failure> {
             rc.steps
         )));
     }
+    // A run killed in the middle of replacing its checkpoint left it beside `last`.
+    if Trainer::recover_checkpoint(&dir.join("checkpoints").join("last"))? {
+        say!("--resume {}: finished the checkpoint swap the run was killed in", dir.display());
+    }
     if !dir.join("checkpoints/last/state.json").exists() {
         return Err(Failure::usage(format!(
             "--resume {}: no checkpoint in checkpoints/last; start it again with --force",

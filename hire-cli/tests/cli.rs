@@ -249,8 +249,9 @@ fn resumed_run_equals_uninterrupted_run() {
 }
 
 /// The clock's checkpoints (`checkpoint_minutes`, here about every update) let a run killed
-/// outright (SIGKILL: no handler, no summary) resume, and saving them does not change the run:
-/// the resumed metrics equal those of a run that saved only at its end.
+/// outright (SIGKILL: no handler, no summary) resume, even from the middle of a checkpoint swap,
+/// and saving them does not change the run: the resumed metrics equal those of a run that saved
+/// only at its end.
 #[test]
 fn a_killed_run_resumes_from_the_clocks_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
@@ -286,9 +287,16 @@ fn a_killed_run_resumes_from_the_clocks_checkpoint() {
     if killed_early {
         assert!(metrics(&dir_b).len() < metrics(&full).len());
     }
+    // As if the kill fell between the checkpoint swap's two renames: the new checkpoint beside
+    // `last`, the old one moved aside. The resume finishes the swap.
+    let ckpts = dir_b.join("checkpoints");
+    std::fs::rename(ckpts.join("last"), ckpts.join(".last.tmp-4242")).unwrap();
+    std::fs::create_dir_all(ckpts.join(".last.old-4242")).unwrap();
+    std::fs::write(ckpts.join(".last.old-4242/state.json"), "an older checkpoint").unwrap();
     let mut r = clock;
     r.extend(["--resume".into(), dir_b.to_string_lossy().into_owned()]);
     run_ok(&r, p);
+    assert!(!ckpts.join(".last.old-4242").exists() && !ckpts.join(".last.tmp-4242").exists());
     assert_eq!(deterministic(&metrics(&dir_b)), deterministic(&metrics(&full)));
     assert_eq!(summary(&dir_b)["return_mean"], summary(&full)["return_mean"]);
 }

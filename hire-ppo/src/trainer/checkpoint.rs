@@ -53,7 +53,8 @@ impl Trainer {
         let ap = tmp.join("actions.bin");
         let bytes: Vec<u8> = self.action_log.iter().flat_map(|a| a.to_le_bytes()).collect();
         std::fs::write(&ap, bytes).map_err(|e| Error::io(&ap, e))?;
-        // Swap in: a directory cannot be renamed over a non-empty one, so move the old aside first.
+        // Swap in: a directory cannot be renamed over a non-empty one, so move the old aside first
+        // (a kill between the two renames is undone by `recover_checkpoint`).
         if dir.exists() {
             let old = parent.join(format!(".{name}.old-{}", std::process::id()));
             if old.exists() {
@@ -66,6 +67,43 @@ impl Trainer {
             std::fs::rename(&tmp, dir).map_err(|e| Error::io(dir, e))?;
         }
         Ok(())
+    }
+
+    /// Finish a swap that [`save_checkpoint`](Self::save_checkpoint) did not: a process killed
+    /// between its two renames leaves no `dir`, the previous checkpoint as `.<name>.old-<pid>` and
+    /// the new, complete one as `.<name>.tmp-<pid>` beside it. Moves the new one (or, lacking it,
+    /// the old one) into place; returns whether it did. Leaves anything else alone: a lone temp
+    /// dir is a checkpoint killed while being written, and may be incomplete.
+    pub fn recover_checkpoint(dir: &Path) -> Result<bool> {
+        if dir.exists() {
+            return Ok(false);
+        }
+        let (Some(parent), Some(name)) = (dir.parent(), dir.file_name().and_then(|s| s.to_str())) else {
+            return Ok(false);
+        };
+        let Ok(entries) = std::fs::read_dir(parent) else {
+            return Ok(false);
+        };
+        let prefix = format!(".{name}.old-");
+        for e in entries.flatten() {
+            let file = e.file_name();
+            let Some(pid) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+                continue;
+            };
+            let (old, tmp) = (e.path(), parent.join(format!(".{name}.tmp-{pid}")));
+            let from = if tmp.join("state.json").exists() { &tmp } else { &old };
+            if !from.join("state.json").exists() {
+                continue;
+            }
+            std::fs::rename(from, dir).map_err(|e| Error::io(dir, e))?;
+            for leftover in [&old, &tmp] {
+                if leftover.exists() {
+                    std::fs::remove_dir_all(leftover).map_err(|e| Error::io(leftover, e))?;
+                }
+            }
+            return Ok(true);
+        }
+        Ok(false)
     }
 
     /// Continue from a checkpoint written by [`save_checkpoint`](Self::save_checkpoint), with a
@@ -106,5 +144,47 @@ impl Trainer {
             }
         }
         Ok(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, what: &str) {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join("state.json"), what).unwrap();
+    }
+
+    fn read(dir: &Path) -> String {
+        std::fs::read_to_string(dir.join("state.json")).unwrap()
+    }
+
+    /// Each place a kill can leave `save_checkpoint`'s swap, and what recovery makes of it.
+    #[test]
+    fn recover_checkpoint_finishes_an_interrupted_swap_only() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path();
+        let last = p.join("last");
+        // Killed between the renames: the new checkpoint goes into place, the old one away.
+        write(&p.join(".last.old-7"), "old");
+        write(&p.join(".last.tmp-7"), "new");
+        assert!(Trainer::recover_checkpoint(&last).unwrap());
+        assert_eq!(read(&last), "new");
+        assert!(!p.join(".last.old-7").exists() && !p.join(".last.tmp-7").exists());
+        // With a checkpoint in place there is nothing to do, whatever else lies beside it.
+        write(&p.join(".last.tmp-8"), "half");
+        assert!(!Trainer::recover_checkpoint(&last).unwrap());
+        assert_eq!(read(&last), "new");
+        // Killed while writing the first checkpoint: a lone temp dir may be incomplete, so no
+        // checkpoint is made of it.
+        std::fs::remove_dir_all(&last).unwrap();
+        assert!(!Trainer::recover_checkpoint(&last).unwrap());
+        assert!(!last.exists());
+        // An old one without its new one (never left by the swap, but complete): it comes back.
+        std::fs::remove_dir_all(p.join(".last.tmp-8")).unwrap();
+        write(&p.join(".last.old-9"), "old");
+        assert!(Trainer::recover_checkpoint(&last).unwrap());
+        assert_eq!(read(&last), "old");
     }
 }
