@@ -196,6 +196,27 @@ fn mission_command_finishes() {
     assert!(dir.ends_with("runs/MultiRoom-N12-S10/C(N,R,I)/seed0"), "{}", dir.display());
 }
 
+/// Start `hire` with `args` in `cwd` and return once its run in `dir` has logged `updates`
+/// metrics lines (or after 300 s), still running.
+fn spawn_until_logged(args: &[String], cwd: &Path, dir: &Path, updates: usize) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_hire"))
+        .args(args)
+        .current_dir(cwd)
+        .env("RAYON_NUM_THREADS", "1")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 300 {
+        let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
+        if lines >= updates {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child
+}
+
 #[test]
 fn resumed_run_equals_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
@@ -209,22 +230,8 @@ fn resumed_run_equals_uninterrupted_run() {
     // Interrupt a second run with SIGINT once two updates are logged, then resume it.
     let mut b = base.clone();
     b.extend(["--out".into(), "b".into()]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hire"))
-        .args(&b)
-        .current_dir(p)
-        .env("RAYON_NUM_THREADS", "1")
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
     let dir_b = p.join("b/Empty-5x5/S(N,R)/seed0");
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 300 {
-        let lines = std::fs::read_to_string(dir_b.join("metrics.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
-        if lines >= 2 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    let mut child = spawn_until_logged(&b, p, &dir_b, 2);
     let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
     let status = child.wait().unwrap();
     assert!(status.success(), "an interrupted run exits cleanly");
@@ -264,22 +271,8 @@ fn a_killed_run_resumes_from_the_clocks_checkpoint() {
     clock.extend(["--set".into(), "checkpoint_minutes=0.00001".into()]);
     let mut b = clock.clone();
     b.extend(["--out".into(), "b".into()]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hire"))
-        .args(&b)
-        .current_dir(p)
-        .env("RAYON_NUM_THREADS", "1")
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
     let dir_b = p.join("b/Empty-5x5/S(N,R)/seed0");
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 300 {
-        let lines = std::fs::read_to_string(dir_b.join("metrics.jsonl")).map(|t| t.lines().count()).unwrap_or(0);
-        if lines >= 3 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    let mut child = spawn_until_logged(&b, p, &dir_b, 3);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(dir_b.join("checkpoints/last/state.json").exists(), "a checkpoint before the end");
