@@ -1,9 +1,9 @@
-//! `hire eval DIR [--episodes K] [--greedy] [--gif out.gif]`: play the last checkpoint.
+//! `hire eval DIR [--episodes K] [--greedy] [--gif out.gif] [--visits]`: play the last checkpoint.
 
 use std::path::PathBuf;
 
 use clap::Args;
-use hire_core::{EnvOptions, registry};
+use hire_core::{EnvOptions, TextGrid, registry};
 use hire_envs::render::{GifWriter, RgbImage};
 use hire_ppo::Policy;
 
@@ -28,6 +28,10 @@ pub struct EvalArgs {
     /// Pixels per grid cell in the GIF.
     #[arg(long, default_value_t = 16)]
     pub tile: usize,
+    /// Print a map of each episode: the steps taken from each cell, on the layout at its reset
+    /// (grid envs).
+    #[arg(long)]
+    pub visits: bool,
     /// Give up on an episode after this many steps.
     #[arg(long, default_value_t = 100_000)]
     pub max_steps: u64,
@@ -48,6 +52,11 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
     let mut env = registry::make_env(&rc.env, &EnvOptions { num_envs: 1, ..EnvOptions::default() })?;
     let mut policy = Policy::load(&ckpt, &env.obs_space(), env.action_space().n)?;
     env.reset(a.seed.unwrap_or(rc.seed + 10_000))?;
+    let mut visits = match (a.visits, env.text_grid(0)) {
+        (false, _) => None,
+        (true, Some(layout)) => Some(VisitMap::new(layout)),
+        (true, None) => return Err(Failure::usage(format!("{} is not a grid env; --visits needs one", rc.env))),
+    };
 
     let mut gif: Option<GifWriter> = None;
     let mut want_gif = a.gif.is_some();
@@ -66,6 +75,9 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
             if let Some(g) = gif.as_mut() {
                 g.add_frame(&img)?;
             }
+        }
+        if let (Some(map), Some(now)) = (visits.as_mut(), env.text_grid(0)) {
+            map.record(now.agent);
         }
         let actions = policy.act(env.obs(), a.greedy)?;
         env.step(&actions)?;
@@ -87,6 +99,13 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
                 ep.length,
                 if ep.success { "success" } else { "" }
             );
+            if let Some(map) = visits.as_mut() {
+                say!("{}", map.draw());
+                // The env has reset: the next episode's layout.
+                if let Some(layout) = env.text_grid(0) {
+                    *map = VisitMap::new(layout);
+                }
+            }
             steps = 0;
             want_gif = false;
         } else if steps >= a.max_steps {
@@ -119,4 +138,92 @@ pub fn run(a: EvalArgs) -> Result<(), Failure> {
         say!("rooms entered per episode: mean {mean:.2}, min {lo}, max {hi}");
     }
     Ok(())
+}
+
+/// Where one episode went: the steps taken from each cell (one per action, so they sum to the
+/// episode's length), drawn on the layout at its reset. Reads the env's own agent cell, so it
+/// needs no renderer and no colour heuristics.
+#[derive(Debug)]
+struct VisitMap {
+    layout: TextGrid,
+    steps: Vec<u32>,
+}
+
+impl VisitMap {
+    fn new(layout: TextGrid) -> Self {
+        let steps = vec![0; layout.glyphs.len()];
+        Self { layout, steps }
+    }
+
+    /// One action taken from `cell`.
+    fn record(&mut self, (x, y): (usize, usize)) {
+        if x < self.layout.width && y < self.layout.height {
+            self.steps[y * self.layout.width + x] += 1;
+        }
+    }
+
+    /// The map (each cell the steps taken from it, or the layout's glyph where none were, in
+    /// columns as wide as the largest count), then the cells stood on, the busiest cell and the
+    /// steps taken next to the goal (where there is one: an agent that treats the goal like an
+    /// obstacle circles it).
+    fn draw(&self) -> String {
+        let w = self.layout.width;
+        let most = self.steps.iter().copied().max().unwrap_or(0);
+        let col = most.to_string().len() + 1;
+        let mut out = format!("visits: steps taken from each cell; {}\n", self.layout.legend);
+        for (row, glyphs) in self.steps.chunks(w).zip(self.layout.glyphs.chunks(w)) {
+            for (&n, &g) in row.iter().zip(glyphs) {
+                let mark = if n > 0 { n.to_string() } else { char::from(g).to_string() };
+                out.push_str(&format!("{mark:>col$}"));
+            }
+            out.push('\n');
+        }
+        let stood = self.steps.iter().filter(|&&n| n > 0).count();
+        let busiest = self.steps.iter().position(|&n| n == most).unwrap_or(0);
+        out.push_str(&format!(
+            "cells stood on {stood}, most steps in one cell {most} at ({}, {})",
+            busiest % w,
+            busiest / w
+        ));
+        if let Some(goal) = self.layout.glyphs.iter().position(|&g| g == b'G') {
+            let (gx, gy) = ((goal % w) as i64, (goal / w) as i64);
+            let near: u32 = [(gx + 1, gy), (gx - 1, gy), (gx, gy + 1), (gx, gy - 1)]
+                .into_iter()
+                .filter(|&(x, y)| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < self.layout.height)
+                .map(|(x, y)| self.steps[y as usize * w + x as usize])
+                .sum();
+            out.push_str(&format!(", steps next to the goal {near}"));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_visit_map_counts_steps_per_cell_on_the_layout() {
+        let glyphs = b"#####\
+                       #...#\
+                       #..G#\
+                       #####"
+            .iter()
+            .copied()
+            .filter(|b| !b.is_ascii_whitespace())
+            .collect();
+        let layout = TextGrid { width: 5, height: 4, glyphs, agent: (1, 1), legend: "# wall  G goal  . floor" };
+        let mut map = VisitMap::new(layout);
+        for cell in [(1, 1), (1, 1), (2, 1)].into_iter().chain(std::iter::repeat_n((2, 2), 12)) {
+            map.record(cell);
+        }
+        map.record((9, 9)); // off the grid: ignored
+        let drawn = map.draw();
+        let lines: Vec<&str> = drawn.lines().collect();
+        assert!(lines[0].starts_with("visits: ") && lines[0].ends_with("# wall  G goal  . floor"), "{drawn}");
+        let rows = ["  #  #  #  #  #", "  #  2  1  .  #", "  #  . 12  G  #", "  #  #  #  #  #"];
+        assert_eq!(&lines[1..5], rows, "{drawn}");
+        // Next to the goal (3, 2): (2, 2) with 12 steps and (3, 1) with none.
+        assert_eq!(lines[5], "cells stood on 3, most steps in one cell 12 at (2, 2), steps next to the goal 12");
+    }
 }

@@ -395,6 +395,40 @@ fn eval_loads_the_policy_only_and_needs_no_action_log() {
     assert_eq!(eval(&dir), before);
 }
 
+/// `--visits` maps each episode on its layout: Empty-5x5's walls and goal, and the steps taken
+/// from every cell the episode stood on, which sum to its length; the episode line's cells count
+/// those and the last cell, which no action left.
+#[test]
+fn eval_maps_where_each_episode_went() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path();
+    let dir = run_ok(&short("N", "Empty-5x5", 512), p);
+    let o = hire(&["eval", dir.to_str().unwrap(), "--episodes", "3", "--visits"], p);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    let mut maps = 0;
+    for (i, line) in lines.iter().enumerate().filter(|(_, l)| l.starts_with("episode ")) {
+        let field = |name: &str| -> u64 {
+            let rest = line.split(name).nth(1).unwrap_or_else(|| panic!("{name} in {line}"));
+            rest.split_whitespace().next().unwrap().parse().unwrap()
+        };
+        let (length, cells) = (field("length "), field("cells "));
+        assert!(lines[i + 1].starts_with("visits: "), "{out}");
+        let grid: Vec<Vec<&str>> = lines[i + 2..i + 7].iter().map(|r| r.split_whitespace().collect()).collect();
+        assert!(grid.iter().all(|r| r.len() == 5 && r[0] == "#" && r[4] == "#"), "{out}");
+        assert!([&grid[0], &grid[4]].iter().all(|r| r.iter().all(|&c| c == "#")), "{out}");
+        assert_eq!(grid[3][3], "G", "the goal at (3, 3), never acted from: {out}");
+        let steps: Vec<u64> = grid.iter().flatten().filter_map(|c| c.parse().ok()).collect();
+        assert_eq!(steps.iter().sum::<u64>(), length, "one step per action: {out}");
+        let stood = steps.len() as u64;
+        assert!(stood == cells || stood + 1 == cells, "{out}");
+        assert!(lines[i + 7].starts_with(&format!("cells stood on {stood}, ")), "{out}");
+        maps += 1;
+    }
+    assert_eq!(maps, 3, "{out}");
+}
+
 /// A uniform-random policy on MultiRoom-N4-S5 (six rooms, minigrid's v0) sometimes opens the
 /// first door and walks through, rarely further: its rooms per episode lie above the start room's
 /// 1 and well below 6 (measured: 1.16 over 300 episodes).

@@ -34,6 +34,20 @@ pub struct Coverage {
     pub rooms: Option<u32>,
 }
 
+/// A grid env's layout as text, one glyph per cell, and the agent's cell: what maps of where an
+/// agent went (`hire eval --visits`) are drawn on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TextGrid {
+    pub width: usize,
+    pub height: usize,
+    /// Row-major ASCII glyphs, `width * height`.
+    pub glyphs: Vec<u8>,
+    /// The agent's `(x, y)`.
+    pub agent: (usize, usize),
+    /// What the glyphs mean, on one line.
+    pub legend: &'static str,
+}
+
 /// What the last step of a [`VecEnv`] gave besides observations: each env's reward and episode
 /// flags, and the episodes that ended in it.
 #[derive(Debug, Clone, Default)]
@@ -116,6 +130,10 @@ pub trait VecEnv: Send {
     }
     /// RGB frame (`h, w, rgb bytes`) of env `i`'s full view, if the env can render.
     fn render(&self, _env: usize, _tile: usize) -> Option<(usize, usize, Vec<u8>)> {
+        None
+    }
+    /// Env `i`'s layout and agent cell as text, if the env is a grid.
+    fn text_grid(&self, _env: usize) -> Option<TextGrid> {
         None
     }
 }

@@ -68,3 +68,26 @@ fn png_and_gif_are_written_atomically() {
     assert_eq!(names.len(), 2, "no temporary files left: {names:?}");
     assert!(write_png(&dir.path().join("no/such/dir.png"), &img).is_err());
 }
+
+/// The text grid shows DoorKey's layout: walls all round, a wall splitting the grid with the
+/// locked door in it, one key, the goal in the bottom-right corner, the agent where it stands.
+#[test]
+fn text_grid_shows_the_layout() {
+    use hire_envs::render::{GLYPHS, text_grid};
+    let env = doorkey();
+    let g = text_grid(&env);
+    assert_eq!((g.width, g.height, g.glyphs.len()), (8, 8, 64));
+    let at = |x: usize, y: usize| g.glyphs[y * 8 + x] as char;
+    for i in 0..8 {
+        assert!([at(i, 0), at(i, 7), at(0, i), at(7, i)].iter().all(|&c| c == '#'), "border");
+    }
+    assert_eq!(at(6, 6), 'G');
+    let count = |c: u8| g.glyphs.iter().filter(|&&b| b == c).count();
+    assert_eq!((count(b'G'), count(b'K'), count(b'L'), count(b'/'), count(b'D')), (1, 1, 1, 0, 0));
+    let door = g.glyphs.iter().position(|&b| b == b'L').unwrap();
+    let column = door % 8;
+    assert!((1..7).all(|y| matches!(at(column, y), '#' | 'L')), "the splitting wall holds the door");
+    let (ax, ay) = env.agent_pos();
+    assert_eq!(g.agent, (ax as usize, ay as usize));
+    assert!(g.glyphs.iter().all(|&b| GLYPHS.contains(b as char)));
+}

@@ -1,4 +1,5 @@
-//! RGB rendering in the style of MiniGrid's renderer, PNG output and an episode-to-GIF writer.
+//! RGB rendering in the style of MiniGrid's renderer, PNG output, an episode-to-GIF writer, and
+//! the grid as text ([`text_grid`], for visit maps).
 //!
 //! Tiles are drawn as MiniGrid draws them: shapes filled on a 3x supersampled tile (pixel
 //! centres tested against each shape), grid lines on the left/top edges, the agent as a red
@@ -278,6 +279,34 @@ pub fn render_view(env: &MiniGridEnv, tile: usize) -> RgbImage {
         Some((3, 6, 3)),
         |x, y| vis[x][y],
     )
+}
+
+/// What [`text_grid`]'s glyphs mean.
+pub const GLYPHS: &str = "# wall  D door  L locked door  / open door  K key  o ball  B box  G goal  ~ lava  . floor";
+
+/// The whole grid as text, a glyph per cell ([`GLYPHS`]; colours dropped), with the agent's cell.
+pub fn text_grid(env: &MiniGridEnv) -> hire_core::TextGrid {
+    let (w, h) = (env.width(), env.height());
+    let glyph = |[kind, _, state]: [u8; 3]| match kind {
+        ty::WALL => b'#',
+        ty::DOOR => match state {
+            obj::state::OPEN => b'/',
+            obj::state::LOCKED => b'L',
+            _ => b'D',
+        },
+        ty::KEY => b'K',
+        ty::BALL => b'o',
+        ty::BOX => b'B',
+        ty::GOAL => b'G',
+        ty::LAVA => b'~',
+        _ => b'.',
+    };
+    let glyphs = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| glyph(env.cell_encoding(x as i32, y as i32)))
+        .collect();
+    let (ax, ay) = env.agent_pos();
+    hire_core::TextGrid { width: w, height: h, glyphs, agent: (ax as usize, ay as usize), legend: GLYPHS }
 }
 
 /// A temporary path next to `path`, for write-then-rename.

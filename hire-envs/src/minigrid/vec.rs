@@ -1,6 +1,8 @@
 //! `N` MiniGrid envs behind [`hire_core::VecEnv`], and their registration.
 
-use hire_core::{ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, StepOutcome, VecEnv};
+use hire_core::{
+    ActionSpace, EnvOptions, EpisodeStats, Error, ObsRef, ObsSpace, Result, StepOutcome, TextGrid, VecEnv,
+};
 
 use super::config::{self, Family};
 use super::coverage::Visits;
@@ -191,6 +193,10 @@ impl VecEnv for MiniGridVec {
         let e = self.envs.get(env)?;
         let img = super::render::render_rgb(e, tile, true);
         Some((img.height, img.width, img.data))
+    }
+
+    fn text_grid(&self, env: usize) -> Option<TextGrid> {
+        self.envs.get(env).map(super::render::text_grid)
     }
 }
 
