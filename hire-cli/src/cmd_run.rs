@@ -47,8 +47,11 @@ pub struct RunArgs {
     /// Override one field: `lr=3e-4` (PPO) or `re3.k=3` (a reward's).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Intrinsic weight at update 0: `r = E + beta_u * f(I)`, `beta_u = beta0 * (1 - kappa)^u`
+    /// (default: the preset's; MiniGrid 0.25, Procgen and ALE-5 0.1).
     #[arg(long)]
     pub beta0: Option<f64>,
+    /// Decay of the intrinsic weight per update, in `[0, 1)` (default 0: no decay).
     #[arg(long)]
     pub kappa: Option<f64>,
     /// Worker threads (default: one per core). The reward modules train beside the PPO update and
