@@ -222,7 +222,8 @@ fn resumed_run_equals_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
     let p = tmp.path();
     let mut base = short("S(N,R)", "Empty-5x5", 2560);
-    base.extend(["--set".into(), "checkpoint_every=1".into()]);
+    // RE3's ring wraps (48 slots, 32 steps a rollout), so its checkpoint replays a partial rollout.
+    base.extend(["--set", "checkpoint_every=1", "--set", "re3.storage_size=48"].map(String::from));
     let mut a = base.clone();
     a.extend(["--out".into(), "a".into()]);
     let full = run_ok(&a, p);
@@ -263,7 +264,8 @@ fn resumed_run_equals_uninterrupted_run() {
 fn a_killed_run_resumes_from_the_clocks_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let p = tmp.path();
-    let base = short("S(N,R)", "Empty-5x5", 5120);
+    let mut base = short("S(N,R)", "Empty-5x5", 5120);
+    base.extend(["--set", "re3.storage_size=48"].map(String::from));
     let mut a = base.clone();
     a.extend(["--set", "checkpoint_minutes=0", "--out", "a"].map(String::from));
     let full = run_ok(&a, p);

@@ -12,14 +12,16 @@
 //! own states are in the buffer when it is scored). With obs RMS the embeddings use the statistics
 //! updated by this rollout, so a state's own slot is an exact copy (the library's is approximate).
 
+use std::path::Path;
+
 use hire_core::norm::{ObsNorm, RewardNorm};
-use hire_core::{Result, Rollout};
+use hire_core::{ObsDtype, ObsRef, Result, Rollout};
 use hire_nn::Encoder;
 use serde::{Deserialize, Serialize};
 
 use crate::adapter::{Formula, Io, Module, ModuleConfig, Network, Norms, Setup, Shared};
-use crate::common::{check, to_vec};
-use crate::ring::{Estimator, Ring};
+use crate::common::{Memory, ObsNormalizer, check, to_vec};
+use crate::ring::{Estimator, Ring, RowLog};
 
 /// RE3 configuration (defaults: RLeXplore's, except as the README's faithfulness table says).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +59,9 @@ impl ModuleConfig for Re3Config {
 pub struct StateEntropy {
     pub enc: Encoder,
     pub ring: Ring,
+    /// What wrote the ring, where an observation is at most half an embedding's size: checkpoints
+    /// then store observations, not embeddings (ring.rs).
+    log: Option<RowLog>,
     k: usize,
     estimator: Estimator,
 }
@@ -72,17 +77,42 @@ impl Formula for StateEntropy {
     fn build(s: &mut Setup<'_>, cfg: &Re3Config) -> Result<Self> {
         let enc = s.encoder("encoder", false)?;
         let ring = Ring::new(s.ctx.num_envs, cfg.storage_size, s.latent, &s.dev)?;
-        Ok(Self { enc, ring, k: cfg.k, estimator: cfg.estimator })
+        let space = &s.ctx.obs_space;
+        let obs_bytes = space.len() * if space.dtype == ObsDtype::U8 { 1 } else { 4 };
+        let log = (2 * obs_bytes <= 4 * s.latent).then(RowLog::default);
+        Ok(Self { enc, ring, log, k: cfg.k, estimator: cfg.estimator })
     }
 
     /// Writes the rollout into the buffer, then scores it.
     fn raw(&mut self, io: &Io<'_>, r: &Rollout) -> Result<(Vec<f32>, Option<()>)> {
         let emb = to_vec(&io.encode(&self.enc, &io.normalise(r.obs.as_ref()))?)?;
         let slots = self.ring.insert(&emb, r.num_steps)?;
+        if let Some(log) = &mut self.log {
+            log.push(r.num_steps, &r.obs, io.norm, self.ring.meta.capacity);
+        }
         Ok((self.ring.score(&emb, &slots, self.k, self.estimator)?, None))
     }
 
-    memory_field!(ring);
+    fn save(&self, dir: &Path, io: &Io<'_>) -> Result<()> {
+        match &self.log {
+            Some(log) => log.save(&self.ring, dir, io.dev),
+            None => Memory::save(&self.ring, dir, io.dev),
+        }
+    }
+
+    /// The frozen encoder is loaded before this, so replaying the log embeds as the run did.
+    fn load(&mut self, dir: &Path, io: &Io<'_>) -> Result<()> {
+        if RowLog::saved_in(dir) {
+            let enc = &self.enc;
+            let embed = |obs: ObsRef<'_>, norm: &ObsNormalizer| to_vec(&io.encode(enc, &norm.apply(obs))?);
+            self.log = Some(RowLog::replay(dir, &mut self.ring, io.space.len(), embed)?);
+        } else {
+            Memory::load(&mut self.ring, dir, io.dev)?;
+            // A state that holds the rows and not what wrote them: go on saving the rows.
+            self.log = None;
+        }
+        Ok(())
+    }
 }
 
 register_reward! {

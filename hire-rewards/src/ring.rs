@@ -8,16 +8,24 @@
 //! Scoring: for each query, the distances to the env's filled slots come from one batched matrix
 //! product over envs, `||q||^2 + ||b||^2 - 2 q b^T`; the `k` nearest (its own slot excluded) are
 //! selected and their distances recomputed exactly.
+//!
+//! Checkpoints: where an observation is smaller than its embedding (MiniGrid's 147 bytes against
+//! 2 KiB at latent 512), a [`RowLog`] keeps what wrote the rows instead (each rollout still in the
+//! ring, its observations and the normaliser it was embedded under). Loading replays it through the
+//! same frozen encoder: the same inputs through the same code rebuild the ring bit for bit, from a
+//! state ~14x smaller.
 
+use std::collections::VecDeque;
 use std::path::Path;
 
 use candle_core::{DType, Device, Tensor};
-use hire_core::{Error, Result};
+use hire_core::{Error, ObsData, ObsRef, Result};
 use hire_nn::HireResultExt;
 use serde::{Deserialize, Serialize};
 
 use crate::common::{
-    Memory, load_json, load_tensors, save_json, save_tensors, take_tensor, to_env_major, to_vec, with_slice,
+    Memory, ObsNormalizer, load_json, load_tensors, save_json, save_tensors, take_tensor, to_env_major, to_vec,
+    with_slice,
 };
 use crate::knn::{k_smallest, sq_dist};
 
@@ -163,6 +171,126 @@ impl Memory for Ring {
         // Own the storage (slice_set writes in place).
         *self = Ring { meta, data: data.copy().hire()? };
         Ok(())
+    }
+}
+
+/// One rollout whose rows are (some of them) still in the ring.
+#[derive(Debug, Clone)]
+struct Logged {
+    steps: usize,
+    obs: ObsData,
+    norm: ObsNormalizer,
+}
+
+/// The rollouts that wrote a [`Ring`]'s rows, oldest first: enough to rebuild it (module docs).
+#[derive(Debug, Clone, Default)]
+pub struct RowLog {
+    rollouts: VecDeque<Logged>,
+}
+
+/// `ring-log.json`: the ring's shape and write position, and each logged rollout's length and
+/// normaliser; the observations are in `ring-log.safetensors`, one tensor `obs.K` per rollout.
+#[derive(Serialize, Deserialize)]
+struct LogFile {
+    envs: usize,
+    capacity: usize,
+    dim: usize,
+    pos: usize,
+    filled: usize,
+    rollouts: Vec<(usize, ObsNormalizer)>,
+}
+
+impl RowLog {
+    /// Log a rollout just inserted into a ring of `capacity` slots per env, and forget the oldest
+    /// ones whose rows are all overwritten.
+    pub fn push(&mut self, steps: usize, obs: &ObsData, norm: &ObsNormalizer, capacity: usize) {
+        self.rollouts.push_back(Logged { steps, obs: obs.clone(), norm: norm.clone() });
+        let mut total: usize = self.rollouts.iter().map(|r| r.steps).sum();
+        while self.rollouts.len() > 1 && total - self.rollouts[0].steps >= capacity {
+            total -= self.rollouts[0].steps;
+            self.rollouts.pop_front();
+        }
+    }
+
+    /// Write `ring-log.json` and `ring-log.safetensors` for `ring` under `dir`.
+    pub fn save(&self, ring: &Ring, dir: &Path, dev: &Device) -> Result<()> {
+        let m = &ring.meta;
+        let file = LogFile {
+            envs: m.envs,
+            capacity: m.capacity,
+            dim: m.dim,
+            pos: m.pos,
+            filled: m.filled,
+            rollouts: self.rollouts.iter().map(|r| (r.steps, r.norm.clone())).collect(),
+        };
+        save_json(&dir.join("ring-log.json"), &file)?;
+        let obs = self
+            .rollouts
+            .iter()
+            .map(|r| match &r.obs {
+                ObsData::U8(v) => Tensor::from_slice(v, v.len(), dev),
+                ObsData::F32(v) => Tensor::from_slice(v, v.len(), dev),
+            })
+            .collect::<candle_core::Result<Vec<_>>>()
+            .hire()?;
+        let names: Vec<String> = (0..obs.len()).map(|k| format!("obs.{k}")).collect();
+        let named: Vec<(&str, &Tensor)> = names.iter().map(String::as_str).zip(&obs).collect();
+        save_tensors(&dir.join("ring-log.safetensors"), &named)
+    }
+
+    /// Does `dir` hold a log (rather than the ring's rows)?
+    pub fn saved_in(dir: &Path) -> bool {
+        dir.join("ring-log.json").exists()
+    }
+
+    /// Rebuild `ring` from the log under `dir`: each rollout's observations, `row_len` scalars a
+    /// row, go through `embed` with the normaliser they were embedded under, into the slots they
+    /// were written to. Returns the log, to go on from.
+    pub fn replay(
+        dir: &Path,
+        ring: &mut Ring,
+        row_len: usize,
+        mut embed: impl FnMut(ObsRef<'_>, &ObsNormalizer) -> Result<Vec<f32>>,
+    ) -> Result<Self> {
+        let file: LogFile = load_json(&dir.join("ring-log.json"))?;
+        let m = &ring.meta;
+        if (file.envs, file.capacity, file.dim) != (m.envs, m.capacity, m.dim) {
+            return Err(Error::Invalid("re3 state was saved with another shape".into()));
+        }
+        let (n, cap) = (m.envs, m.capacity);
+        let bad = |what: &str| Error::Invalid(format!("re3 state: {what} in ring-log.json"));
+        if file.pos >= cap.max(1) || file.filled > cap {
+            return Err(bad("a write position or fill beyond the ring"));
+        }
+        let mut tensors = load_tensors(&dir.join("ring-log.safetensors"), ring.data.device())?;
+        let mut log = Self::default();
+        for (k, (steps, norm)) in file.rollouts.into_iter().enumerate() {
+            let len = steps.checked_mul(n * row_len).ok_or_else(|| bad("a rollout's length overflows"))?;
+            let t = take_tensor(&mut tensors, &format!("obs.{k}"), &[len])?;
+            if norm.is_rms() && (norm.rms.dim() != row_len || norm.rms.var.len() != row_len) {
+                return Err(bad("a normaliser of another observation size"));
+            }
+            let obs = match t.dtype() {
+                DType::U8 => ObsData::U8(t.to_vec1().hire()?),
+                _ => ObsData::F32(t.to_dtype(DType::F32).and_then(|t| t.to_vec1()).hire()?),
+            };
+            log.rollouts.push_back(Logged { steps, obs, norm });
+        }
+        // Write from where the oldest logged row went: `total` rows before the saved position.
+        let total: usize = log.rollouts.iter().map(|r| r.steps).sum(); // each checked against its tensor
+        *ring = Ring::new(n, cap, m.dim, ring.data.device())?;
+        ring.meta.pos = (file.pos + cap - total % cap) % cap;
+        for r in &log.rollouts {
+            let emb = embed(r.obs.as_ref(), &r.norm)?;
+            ring.insert(&emb, r.steps)?;
+        }
+        if (ring.meta.pos, ring.meta.filled) != (file.pos, file.filled) {
+            return Err(Error::Invalid(format!(
+                "re3 state: its log rebuilds {} rows at slot {}, the ring had {} at slot {}",
+                ring.meta.filled, ring.meta.pos, file.filled, file.pos
+            )));
+        }
+        Ok(log)
     }
 }
 

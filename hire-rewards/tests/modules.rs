@@ -2,7 +2,7 @@
 use hire_rewards as _;
 
 use hire_core::{ActionSpace, Device, IntrinsicReward, ObsData, ObsSpace, RewardContext, Rollout, registry};
-use hire_rewards::{Icm, IcmConfig, Network, Ngu, NguConfig, Rnd, RndConfig};
+use hire_rewards::{Icm, IcmConfig, Network, Ngu, NguConfig, Re3, Re3Config, Rnd, RndConfig};
 
 fn ctx(envs: usize, steps: usize) -> RewardContext {
     RewardContext {
@@ -160,6 +160,64 @@ fn save_then_load_restores_identical_rewards() {
             b.update(&r).unwrap();
         }
     }
+}
+
+/// RE3's ring on MiniGrid-sized observations is saved as the observations that wrote it (147 bytes
+/// a row against 512 for an embedding at latent 128), replayed through the frozen encoder on load:
+/// the rebuilt ring equals the one saved bit for bit, after the ring has wrapped and while the obs
+/// statistics moved under every rollout. A state holding the rows themselves (saved before the
+/// log existed) still loads, and the module then goes on saving rows.
+#[test]
+fn re3_rebuilds_its_ring_from_the_logged_observations() {
+    use hire_rewards::common::Memory;
+    let c = ctx(3, 5);
+    let cfg = Re3Config { net: Network::with_latent(128), storage_size: 12, ..Re3Config::default() };
+    let bits = |m: &Re3| -> Vec<Vec<u32>> {
+        (0..3).map(|i| m.formula().ring.rows(i).unwrap().iter().map(|v| v.to_bits()).collect()).collect()
+    };
+    let mut a = Re3::new(&c, cfg.clone()).unwrap();
+    // 4 rollouts of 5 steps wrap the 12-slot ring; the write position ends mid-rollout.
+    for u in 0..4 {
+        a.compute(&rollout(3, 5, u, None)).unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    a.save(dir.path()).unwrap();
+    let files: Vec<String> =
+        std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    assert!(files.iter().any(|f| f == "ring-log.safetensors"), "{files:?}");
+    assert!(!files.iter().any(|f| f == "ring.safetensors"), "{files:?}");
+    // The last three rollouts hold the 12 slots' rows (5 + 5 + 2 of 5); the first is forgotten.
+    let log = std::fs::metadata(dir.path().join("ring-log.safetensors")).unwrap().len();
+    assert!(log < 3 * 5 * 3 * 147 + 1024, "{log} bytes");
+
+    let mut b = Re3::new(&c, cfg.clone()).unwrap();
+    b.load(dir.path()).unwrap();
+    assert_eq!(bits(&b), bits(&a));
+    assert_eq!(b.formula().ring.meta, a.formula().ring.meta);
+    for u in 4..7 {
+        let r = rollout(3, 5, u, None);
+        assert_eq!(a.compute(&r).unwrap().data, b.compute(&r).unwrap().data, "rollout {u}");
+    }
+    // Saved again after going on, it replays again.
+    b.save(dir.path()).unwrap();
+    let mut b2 = Re3::new(&c, cfg.clone()).unwrap();
+    b2.load(dir.path()).unwrap();
+    assert_eq!(bits(&b2), bits(&a));
+
+    // A state with the rows: the adapter's files plus `ring.json` and `ring.safetensors`.
+    let old = tempfile::tempdir().unwrap();
+    a.save(old.path()).unwrap();
+    std::fs::remove_file(old.path().join("ring-log.json")).unwrap();
+    std::fs::remove_file(old.path().join("ring-log.safetensors")).unwrap();
+    Memory::save(&a.formula().ring, old.path(), &candle_core::Device::Cpu).unwrap();
+    let mut d = Re3::new(&c, cfg).unwrap();
+    d.load(old.path()).unwrap();
+    assert_eq!(bits(&d), bits(&a));
+    let again = tempfile::tempdir().unwrap();
+    d.save(again.path()).unwrap();
+    assert!(again.path().join("ring.safetensors").exists(), "no log to replay: the rows are saved");
+    let r = rollout(3, 5, 7, None);
+    assert_eq!(a.compute(&r).unwrap().data, d.compute(&r).unwrap().data);
 }
 
 /// The forward error is measured in a moving embedding: while the inverse model is still being
