@@ -277,9 +277,10 @@ impl RowLog {
             log.rollouts.push_back(Logged { steps, obs, norm });
         }
         // Write from where the oldest logged row went: `total` rows before the saved position.
+        // In place: the replay rewrites every slot it counts as filled, and no slot past that is read.
         let total: usize = log.rollouts.iter().map(|r| r.steps).sum(); // each checked against its tensor
-        *ring = Ring::new(n, cap, m.dim, ring.data.device())?;
         ring.meta.pos = (file.pos + cap - total % cap) % cap;
+        ring.meta.filled = 0;
         for r in &log.rollouts {
             let emb = embed(r.obs.as_ref(), &r.norm)?;
             ring.insert(&emb, r.steps)?;
