@@ -116,8 +116,8 @@ const FIXED: [&str; 21] = [
 const TIME: [&str; 6] =
     ["time_env_s", "time_inference_s", "time_reward_compute_s", "time_reward_update_s", "time_ppo_s", "time_total_s"];
 /// Columns added after the first release of the layout, last so that a resumed run's older rows
-/// (one column short) still line up under the header.
-const LATER: [&str; 1] = ["explore_rooms"];
+/// (the later columns empty) still line up under the header.
+const LATER: [&str; 3] = ["explore_rooms", "adv_std", "adv_int_std"];
 
 impl MetricsWriter {
     /// Paths of the two files in `dir`.
@@ -229,6 +229,8 @@ impl MetricsWriter {
             [t.env_s, t.inference_s, t.reward_compute_s, t.reward_update_s, t.ppo_s, t.total_s].map(|x| x.to_string()),
         );
         cols.push(opt(r.explore_rooms));
+        cols.push(r.adv_std.to_string());
+        cols.push(r.adv_int_std.map(|x| x.to_string()).unwrap_or_default());
         writeln!(self.csv, "{}", cols.join(",")).map_err(|e| Error::io("metrics.csv", e))?;
         self.events.write_record(r)?;
         self.flush()
@@ -261,6 +263,8 @@ mod tests {
             clip_frac: 0.1,
             explained_variance: 0.3,
             grad_norm: 0.4,
+            adv_std: 0.05,
+            adv_int_std: Some(0.02),
             lr: 2.5e-4,
             beta: 0.25,
             intrinsic_mean: 0.7,

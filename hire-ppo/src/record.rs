@@ -65,6 +65,14 @@ pub struct MetricsRecord {
     pub explained_variance: f32,
     /// Mean pre-clip gradient norm over the minibatches.
     pub grad_norm: f32,
+    /// Std over the rollout of the advantage the policy follows (`sum_h c_h * A_h`), before any
+    /// per-minibatch normalisation. Unnormalised (two-head mixing's default), its size against
+    /// `ent_coef` sets how hard the entropy bonus pulls the policy back towards uniform.
+    #[serde(default)]
+    pub adv_std: f32,
+    /// The same for the intrinsic head's part, `c_int * A_int` (two-head mixing only).
+    #[serde(default)]
+    pub adv_int_std: Option<f32>,
     pub lr: f64,
     /// `beta_u` used for this rollout.
     pub beta: f64,

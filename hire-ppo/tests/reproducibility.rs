@@ -51,6 +51,8 @@ fn same_seed_gives_identical_metrics_and_another_seed_does_not() {
     assert!(a.iter().all(|r| r.intrinsic_mean > 0.0 && r.components.len() == 1));
     assert!(a[5].beta < a[0].beta, "kappa decays beta");
     assert!(a.iter().all(|r| r.policy_loss.is_finite() && r.value_loss > 0.0));
+    // Two heads (the default mixing): the advantage's scale and its intrinsic part are logged.
+    assert!(a.iter().all(|r| r.adv_std > 0.0 && r.adv_int_std.is_some_and(|s| s > 0.0 && s.is_finite())));
     assert_eq!(a.iter().map(|r| r.update).collect::<Vec<_>>(), [0, 1, 2, 3, 4, 5]);
     assert_eq!(a[5].global_step, 6 * 64);
 }

@@ -164,6 +164,8 @@ fn record(update: u64) -> MetricsRecord {
         clip_frac: 0.1,
         explained_variance: 0.3,
         grad_norm: 0.4,
+        adv_std: 0.05,
+        adv_int_std: None,
         lr: 2.5e-4,
         beta: 0.25,
         intrinsic_mean: 0.7,

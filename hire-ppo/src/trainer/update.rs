@@ -142,7 +142,9 @@ impl Trainer {
         if let Some(f) = fused.as_mut() {
             self.scale_intrinsic(&mut f.data);
         }
-        let (advantages, returns) = self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
+        let (advantages, returns, adv_int_std) =
+            self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
+        let adv_std = std_dev(&advantages);
         let gae_s = t_gae.elapsed().as_secs_f64();
 
         // ---- Epochs of shuffled minibatches, while the other workers train the reward modules
@@ -183,7 +185,8 @@ impl Trainer {
         let ev = explained_variance(&self.values, &returns, self.agent.heads());
         self.st.update += 1;
         time.total_s = t_all.elapsed().as_secs_f64();
-        Ok(self.record(u, lr, beta, fit, ev, intrinsic_mean, components, time))
+        let scale = AdvScale { std: adv_std, int_std: adv_int_std };
+        Ok(self.record(u, lr, beta, fit, ev, scale, intrinsic_mean, components, time))
     }
 
     /// The learning rate of this update: annealed linearly over the phase when `anneal_lr`, as
@@ -310,9 +313,9 @@ impl Trainer {
         ]
     }
 
-    /// GAE per stream; returns the policy's advantages `sum_h weight_h * A_h` (`T*N`) and the
-    /// returns (`T*N*heads`).
-    fn advantages(&self, fused: Option<&[f32]>, beta: f32) -> Result<(Vec<f32>, Vec<f32>)> {
+    /// GAE per stream; returns the policy's advantages `sum_h weight_h * A_h` (`T*N`), the
+    /// returns (`T*N*heads`) and, with two heads, the std of the intrinsic part `c_int * A_int`.
+    fn advantages(&self, fused: Option<&[f32]>, beta: f32) -> Result<(Vec<f32>, Vec<f32>, Option<f32>)> {
         let (t_len, n, heads) = (self.cfg.num_steps, self.cfg.num_envs, self.agent.heads());
         let r = &self.rollout;
 
@@ -343,6 +346,7 @@ impl Trainer {
 
         let mut adv = vec![0f32; t_len * n];
         let mut ret = vec![0f32; t_len * n * heads];
+        let mut int_std = None;
         for (h, s) in self.streams(fused, beta).iter().enumerate() {
             let col = |v: &[f32]| -> Vec<f32> { v.iter().skip(h).step_by(heads).copied().collect() };
             let (values, last_h, final_h) = (col(&self.values), col(&last), col(&final_values));
@@ -365,8 +369,11 @@ impl Trainer {
                 adv[k] += s.weight * a[k];
                 ret[k * heads + h] = rt[k];
             }
+            if h == 1 {
+                int_std = Some(s.weight.abs() * std_dev(&a));
+            }
         }
-        Ok((adv, ret))
+        Ok((adv, ret, int_std))
     }
 
     /// The update's metrics record (the episode window and coverage as of now).
@@ -377,6 +384,7 @@ impl Trainer {
         beta: f64,
         fit: Fit,
         explained_variance: f32,
+        scale: AdvScale,
         intrinsic_mean: f32,
         components: Vec<ComponentMetric>,
         time: Timing,
@@ -403,6 +411,8 @@ impl Trainer {
             clip_frac: fit.stats.clip_frac,
             explained_variance,
             grad_norm: fit.grad_norm,
+            adv_std: scale.std,
+            adv_int_std: scale.int_std,
             lr,
             beta,
             intrinsic_mean,
@@ -430,6 +440,19 @@ impl Trainer {
     }
 }
 
+/// The scale of the advantage the policy follows, before any per-minibatch normalisation.
+struct AdvScale {
+    std: f32,
+    int_std: Option<f32>,
+}
+
+/// Population standard deviation (in f64; 0 for an empty slice).
+fn std_dev(x: &[f32]) -> f32 {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().map(|&a| a as f64).sum::<f64>() / n;
+    (x.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / n).sqrt() as f32
+}
+
 /// `1 - Var(returns - values) / Var(returns)` of head 0 (NaN-free: 0 when returns are constant).
 fn explained_variance(values: &[f32], returns: &[f32], heads: usize) -> f32 {
     let v: Vec<f64> = values.iter().step_by(heads).map(|&x| x as f64).collect();
@@ -449,6 +472,13 @@ fn explained_variance(values: &[f32], returns: &[f32], heads: usize) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn std_dev_is_the_population_standard_deviation() {
+        assert_eq!(std_dev(&[]), 0.0);
+        assert_eq!(std_dev(&[3.0, 3.0]), 0.0);
+        assert!((std_dev(&[1.0, 2.0, 3.0, 4.0]) - 1.25f32.sqrt()).abs() < 1e-7);
+    }
 
     #[test]
     fn explained_variance_basics() {
