@@ -6,7 +6,7 @@ mod common;
 
 use std::ops::ControlFlow;
 
-use hire_ppo::{MetricsRecord, PpoConfig, RewardMode, Trainer};
+use hire_ppo::{MetricsRecord, Mixing, PpoConfig, RewardMode, Trainer};
 
 fn cfg(seed: u64) -> PpoConfig {
     PpoConfig {
@@ -55,6 +55,14 @@ fn same_seed_gives_identical_metrics_and_another_seed_does_not() {
     assert!(a.iter().all(|r| r.adv_std > 0.0 && r.adv_int_std.is_some_and(|s| s > 0.0 && s.is_finite())));
     assert_eq!(a.iter().map(|r| r.update).collect::<Vec<_>>(), [0, 1, 2, 3, 4, 5]);
     assert_eq!(a[5].global_step, 6 * 64);
+}
+
+#[test]
+fn one_value_head_logs_no_intrinsic_part_of_the_advantage() {
+    let env = common::env("DoorKey-5x5", 4);
+    let cfg = PpoConfig { mixing: Mixing::Paper, ..cfg(3) };
+    let a = run(&mut Trainer::new(cfg, env, Box::new(common::CountHook::default())).unwrap(), 2 * 64);
+    assert!(a.iter().all(|r| r.adv_std > 0.0 && r.adv_int_std.is_none()), "{a:?}");
 }
 
 #[test]
