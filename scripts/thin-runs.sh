@@ -7,7 +7,7 @@
 # Removes checkpoints, logs, the CSV copy of the metrics and TensorBoard event files (the same
 # numbers again), then keeps every EVERY-th line of each metrics.jsonl (updates 0, EVERY,
 # 2 EVERY, ... and always the last line, which the tables read; 8 by default, 1 keeps them all),
-# in every finished run (one with a summary.json).
+# in every finished run (one with a summary.json). Only the last line keeps its `time` split.
 # The curves read at most 100 points, and a 1M-step run logs ~1,000 updates. Idempotent: a study
 # continued later thins only what is new (a thinned file's updates are already multiples).
 set -euo pipefail
@@ -27,7 +27,12 @@ find "$dir" -name summary.json -print0 | while IFS= read -r -d '' s; do
         for (i = 1; i <= NR; i++) {
             u = -1
             if (match(line[i], /"update":[0-9]+/)) u = substr(line[i], RSTART + 9, RLENGTH - 9) + 0
-            if (u % every == 0 || i == NR) print line[i]
+            if (u % every == 0 || i == NR) {
+                # The per-update time split (a quarter of each line) stays on the last line only:
+                # no table or curve reads it, and the summary keeps wall time and sps.
+                if (i < NR) sub(/,"time":\{[^}]*\}/, "", line[i])
+                print line[i]
+            }
         } }' "$f" > "$f.thin" && mv "$f.thin" "$f"
 done
 # The sweep's per-run logs (`logs/`) go too, a running one's included: its writer keeps the file
