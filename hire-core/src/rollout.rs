@@ -3,6 +3,23 @@
 use crate::error::{Error, Result};
 use crate::space::{ActionSpace, ObsData, ObsRef, ObsSpace};
 
+/// Mean of `x`, summed in f64 (0 for an empty slice).
+pub fn mean(x: &[f32]) -> f32 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    (x.iter().map(|&a| a as f64).sum::<f64>() / x.len() as f64) as f32
+}
+
+/// Population standard deviation of `x`, summed in f64 (0 for an empty slice).
+pub fn std(x: &[f32]) -> f32 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let m = mean(x) as f64;
+    (x.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt() as f32
+}
+
 /// A `T x N` matrix of f32, row-major (`data[t * n + i]`), row `t` = step, column `i` = env.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RewardMatrix {
@@ -41,19 +58,11 @@ impl RewardMatrix {
     }
     /// Mean of all values (0 for an empty matrix).
     pub fn mean(&self) -> f32 {
-        if self.data.is_empty() {
-            return 0.0;
-        }
-        (self.data.iter().map(|&x| x as f64).sum::<f64>() / self.data.len() as f64) as f32
+        mean(&self.data)
     }
     /// Population standard deviation of all values.
     pub fn std(&self) -> f32 {
-        if self.data.is_empty() {
-            return 0.0;
-        }
-        let m = self.mean() as f64;
-        let v = self.data.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / self.data.len() as f64;
-        v.sqrt() as f32
+        std(&self.data)
     }
     /// Are all values finite?
     pub fn is_finite(&self) -> bool {
@@ -174,5 +183,19 @@ impl Rollout {
     pub fn done(&self, t: usize, i: usize) -> bool {
         let k = t * self.num_envs + i;
         self.terminated[k] || self.truncated[k]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn std_is_the_population_standard_deviation() {
+        assert_eq!(std(&[]), 0.0);
+        assert_eq!(std(&[3.0, 3.0]), 0.0);
+        assert!((std(&[1.0, 2.0, 3.0, 4.0]) - 1.25f32.sqrt()).abs() < 1e-7);
+        let m = RewardMatrix::from_vec(2, 2, vec![1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!((m.mean(), m.std()), (2.5, std(&m.data)));
     }
 }

@@ -144,7 +144,7 @@ impl Trainer {
         }
         let (advantages, returns, adv_int_std) =
             self.advantages(fused.as_ref().map(|f| f.data.as_slice()), beta as f32)?;
-        let adv_std = std_dev(&advantages);
+        let adv_std = hire_core::rollout::std(&advantages);
         let gae_s = t_gae.elapsed().as_secs_f64();
 
         // ---- Epochs of shuffled minibatches, while the other workers train the reward modules
@@ -370,7 +370,7 @@ impl Trainer {
                 ret[k * heads + h] = rt[k];
             }
             if h == 1 {
-                int_std = Some(s.weight.abs() * std_dev(&a));
+                int_std = Some(s.weight.abs() * hire_core::rollout::std(&a));
             }
         }
         Ok((adv, ret, int_std))
@@ -446,13 +446,6 @@ struct AdvScale {
     int_std: Option<f32>,
 }
 
-/// Population standard deviation (in f64; 0 for an empty slice).
-fn std_dev(x: &[f32]) -> f32 {
-    let n = x.len().max(1) as f64;
-    let m = x.iter().map(|&a| a as f64).sum::<f64>() / n;
-    (x.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / n).sqrt() as f32
-}
-
 /// `1 - Var(returns - values) / Var(returns)` of head 0 (NaN-free: 0 when returns are constant).
 fn explained_variance(values: &[f32], returns: &[f32], heads: usize) -> f32 {
     let v: Vec<f64> = values.iter().step_by(heads).map(|&x| x as f64).collect();
@@ -472,13 +465,6 @@ fn explained_variance(values: &[f32], returns: &[f32], heads: usize) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn std_dev_is_the_population_standard_deviation() {
-        assert_eq!(std_dev(&[]), 0.0);
-        assert_eq!(std_dev(&[3.0, 3.0]), 0.0);
-        assert!((std_dev(&[1.0, 2.0, 3.0, 4.0]) - 1.25f32.sqrt()).abs() < 1e-7);
-    }
 
     #[test]
     fn explained_variance_basics() {
