@@ -3,6 +3,7 @@
 
     HIRE=target/release/hire python3 scripts/study-table.py docs/study-minigrid/runs [ENV ...]
     python3 scripts/study-table.py --reach 0.9 docs/study-minigrid/v3/runs [ENV ...]
+    python3 scripts/study-table.py --stability docs/study-minigrid/suite10m/runs [ENV ...]
 
 One markdown row per (env, candidate): seeds, final success per seed (summary.json), IQM success
 and IQM return with the 95% bootstrap CI of the success over seeds, and the exploration
@@ -15,6 +16,12 @@ case per env, one task, 2,000 resamples, seed 0); this script only gathers and p
 over its last 100 episodes first reaches X (from metrics.jsonl, so to within the study's
 thinning: every 8th update), or "—" where it never does: a measure of speed where the final
 success of several candidates is at its ceiling.
+
+`--stability` prints instead, per (env, candidate), what the final success hides: each seed's
+mean success over the whole run (the mean of its logged success rates, evenly spaced in updates
+however the file is thinned), its IQM with the 95% CI, and each seed's collapses, counted as
+falls below 0.05 after a rise through 0.5 (success over the last 100 episodes, from the 100th
+episode on).
 """
 
 import json
@@ -59,6 +66,47 @@ def first_reach(path, level):
     return None
 
 
+def stability(path, high=0.5, low=0.05):
+    """(mean success over the logged training records, collapses) of one run's metrics.jsonl."""
+    rates, falls, up = [], 0, False
+    with open(path) as f:
+        for line in f:
+            r = json.loads(line) if line.strip() else {}
+            if r.get("phase", "train") != "train":
+                continue
+            s = r.get("success_rate") or 0.0
+            rates.append(s)
+            # A rate over fewer than 100 episodes is noise (one early success reads as 1.0).
+            if (r.get("episodes") or 0) < 100:
+                continue
+            if not up and s >= high:
+                up = True
+            elif up and s < low:
+                up, falls = False, falls + 1
+    return (sum(rates) / len(rates) if rates else 0.0), falls
+
+
+def stability_table(runs, envs):
+    rows, means = [], {}
+    for env in envs:
+        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
+            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
+            if not seeds:
+                continue
+            spec = json.load(open(seeds[0]))["spec"]
+            per = [stability(s.parent / "metrics.jsonl") for s in seeds]
+            means.setdefault(env, {})[spec] = [m for m, _ in per]
+            rows.append((env, spec, per))
+    agg = aggregate(means)
+    print("| env | candidate | seeds | mean success over the run, per seed | IQM [95% CI] "
+          "| collapses per seed (below 0.05 after 0.5) |")
+    print("|---|---|---|---|---|---|")
+    for env, spec, per in rows:
+        iqm, lo, hi = agg[env][spec]
+        print(f"| {env} | `{spec}` | {len(per)} | {' / '.join(f'{m:.2f}' for m, _ in per)} "
+              f"| {iqm:.2f} [{lo:.2f}, {hi:.2f}] | {' / '.join(str(c) for _, c in per)} |")
+
+
 def reach_table(runs, envs, level):
     print(f"| env | candidate | env steps to {level:g} success, per seed |")
     print("|---|---|---|")
@@ -75,11 +123,16 @@ def reach_table(runs, envs, level):
 
 def main():
     args = sys.argv[1:]
-    level = None
+    level, stable = None, False
     if args[:1] == ["--reach"]:
         level, args = float(args[1]), args[2:]
+    elif args[:1] == ["--stability"]:
+        stable, args = True, args[1:]
     runs = Path(args[0])
     envs = args[1:] or sorted(p.name for p in runs.iterdir() if p.is_dir() and p.name != "logs")
+    if stable:
+        stability_table(runs, envs)
+        return
     if level is not None:
         reach_table(runs, envs, level)
         return
