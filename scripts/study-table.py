@@ -66,6 +66,15 @@ def first_reach(path, level):
     return None
 
 
+def candidates(runs, envs):
+    """(env, [summary.json of each finished seed, by seed]) per candidate directory with any."""
+    for env in envs:
+        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
+            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
+            if seeds:
+                yield env, seeds
+
+
 def stability(path, high=0.5, low=0.05):
     """(mean success over the logged training records, collapses) of one run's metrics.jsonl."""
     rates, falls, up = [], 0, False
@@ -88,15 +97,11 @@ def stability(path, high=0.5, low=0.05):
 
 def stability_table(runs, envs):
     rows, means = [], {}
-    for env in envs:
-        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
-            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
-            if not seeds:
-                continue
-            spec = json.load(open(seeds[0]))["spec"]
-            per = [stability(s.parent / "metrics.jsonl") for s in seeds]
-            means.setdefault(env, {})[spec] = [m for m, _ in per]
-            rows.append((env, spec, per))
+    for env, seeds in candidates(runs, envs):
+        spec = json.load(open(seeds[0]))["spec"]
+        per = [stability(s.parent / "metrics.jsonl") for s in seeds]
+        means.setdefault(env, {})[spec] = [m for m, _ in per]
+        rows.append((env, spec, per))
     agg = aggregate(means)
     print("| env | candidate | seeds | mean success over the run, per seed | IQM [95% CI] "
           "| collapses per seed (below 0.05 after 0.5) |")
@@ -110,15 +115,11 @@ def stability_table(runs, envs):
 def reach_table(runs, envs, level):
     print(f"| env | candidate | env steps to {level:g} success, per seed |")
     print("|---|---|---|")
-    for env in envs:
-        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
-            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
-            if not seeds:
-                continue
-            spec = json.load(open(seeds[0]))["spec"]
-            steps = [first_reach(s.parent / "metrics.jsonl", level) for s in seeds]
-            cells = " / ".join("—" if x is None else f"{x / 1000:.0f}k" for x in steps)
-            print(f"| {env} | `{spec}` | {cells} |")
+    for env, seeds in candidates(runs, envs):
+        spec = json.load(open(seeds[0]))["spec"]
+        steps = [first_reach(s.parent / "metrics.jsonl", level) for s in seeds]
+        cells = " / ".join("—" if x is None else f"{x / 1000:.0f}k" for x in steps)
+        print(f"| {env} | `{spec}` | {cells} |")
 
 
 def main():
@@ -137,22 +138,18 @@ def main():
         reach_table(runs, envs, level)
         return
     rows, success, returns = [], {}, {}
-    for env in envs:
-        for cand in sorted(p for p in (runs / env).iterdir() if p.is_dir()):
-            seeds = sorted(cand.glob("seed*/summary.json"), key=lambda p: int(p.parent.name[4:]))
-            if not seeds:
-                continue
-            sums = [json.load(open(s)) for s in seeds]
-            last = [last_record(s.parent / "metrics.jsonl") for s in seeds]
-            key = (env, sums[0]["spec"])
-            success.setdefault(env, {})[key[1]] = [s["success_rate"] for s in sums]
-            returns.setdefault(env, {})[key[1]] = [s["return_mean"] for s in sums]
-            cells = sum(r.get("explore_cells", 0.0) for r in last) / len(last)
-            states = sum(r.get("explore_states", 0.0) for r in last) / len(last)
-            # Rooms entered per episode: logged by runs since the metric was added.
-            room_runs = [r["explore_rooms"] for r in last if r.get("explore_rooms") is not None]
-            rooms = sum(room_runs) / len(room_runs) if room_runs else None
-            rows.append((key, len(sums), cells, states, rooms, len(room_runs)))
+    for env, seeds in candidates(runs, envs):
+        sums = [json.load(open(s)) for s in seeds]
+        last = [last_record(s.parent / "metrics.jsonl") for s in seeds]
+        key = (env, sums[0]["spec"])
+        success.setdefault(env, {})[key[1]] = [s["success_rate"] for s in sums]
+        returns.setdefault(env, {})[key[1]] = [s["return_mean"] for s in sums]
+        cells = sum(r.get("explore_cells", 0.0) for r in last) / len(last)
+        states = sum(r.get("explore_states", 0.0) for r in last) / len(last)
+        # Rooms entered per episode: logged by runs since the metric was added.
+        room_runs = [r["explore_rooms"] for r in last if r.get("explore_rooms") is not None]
+        rooms = sum(room_runs) / len(room_runs) if room_runs else None
+        rows.append((key, len(sums), cells, states, rooms, len(room_runs)))
     s_agg, r_agg = aggregate(success), aggregate(returns)
     with_rooms = any(row[4] is not None for row in rows)
     print("| env | candidate | seeds | success per seed | IQM success [95% CI] | IQM return "
