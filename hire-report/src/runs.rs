@@ -24,8 +24,11 @@ pub struct RunSummary {
     pub seed: u64,
     /// Environment steps done.
     pub steps: u64,
+    /// Wall seconds of the process that wrote this: a run continued with `--resume` counts from
+    /// its resume, not from its start.
     pub wall_s: f64,
-    /// Steps per second over the run.
+    /// Steps per second of that process (the steps it did over `wall_s`), so a speed however
+    /// often the run was resumed.
     pub sps: f64,
     /// Episodes finished.
     pub episodes: u64,
