@@ -88,8 +88,9 @@ run_args! {
         pub preset: Option<String>,
         /// TOML file: PPO fields at top level, reward fields under `[rewards.<name>]`; or a
         /// built-in one by name: `espeholt-128` (the study's small networks: the espeholt encoder
-        /// for the policy and every module, at latent 128; docs/study-minigrid.md) or `paper`
-        /// (the paper's eq. 2 on the env's own reward, and the papers' ICM and E3B).
+        /// for the policy and every module, at latent 128; docs/study-minigrid.md), `paper`
+        /// (the paper's eq. 2 on the env's own reward, and the papers' ICM and E3B) or `rllte`
+        /// (the authors' MiniGrid recipe; docs/configuration.md).
         #[arg(long)]
         pub config: Option<PathBuf>,
         /// Override one field: `lr=3e-4` (PPO) or `re3.k=3` (a reward's).

@@ -163,12 +163,14 @@ fn reward_tables<'de, D: serde::Deserializer<'de>>(d: D) -> Result<RewardConfigs
 }
 
 /// The configs built into the binary, by the name `--config` takes instead of a path.
-pub const BUILT_IN_CONFIGS: [(&str, &str); 2] = [
+pub const BUILT_IN_CONFIGS: [(&str, &str); 3] = [
     // The study's small networks (docs/study-minigrid.md): scripts/study-minigrid.sh,
     // scripts/coverage-grid.sh and `hire bench --peer` run with it.
     ("espeholt-128", include_str!("../configs/espeholt-128.toml")),
     // The paper's formulas in one switch (docs/faithfulness.md).
     ("paper", include_str!("../configs/paper.toml")),
+    // The authors' MiniGrid recipe as closely as hire expresses it (docs/study-log.md §21).
+    ("rllte", include_str!("../configs/rllte.toml")),
 ];
 
 /// The text of `--config PATH`: a built-in config's when `PATH` is one's name (a file of that
@@ -439,6 +441,29 @@ mod tests {
         assert_eq!(c.rewards["e3b"]["zero_first"], serde_json::json!(false));
         let default = resolve_request(&RunRequest::new("S(I,E)", "DoorKey-8x8", 0)).unwrap();
         assert_eq!((default.ppo.mixing, default.ppo.ext_scale), (hire_ppo::config::Mixing::TwoHead, 10.0));
+    }
+
+    /// `--config rllte` is the authors' recipe: one head, the goal x100, their 4 minibatches of
+    /// the 256 x 32 rollout, their init, truncation as termination and their module formulas.
+    #[test]
+    fn the_built_in_rllte_config_gives_the_authors_recipe() {
+        use hire_ppo::config::{Mixing, PolicyInit};
+        use serde_json::json;
+        let mut r = RunRequest::new("S(N,R,I,E)", "LockedRoom", 0);
+        r.options.config = Some("rllte".into());
+        let c = resolve_request(&r).unwrap();
+        assert_eq!((c.ppo.mixing, c.ppo.ext_scale, c.ppo.init), (Mixing::Paper, 100.0, PolicyInit::Rllte));
+        assert_eq!((c.ppo.batch_size(), c.ppo.minibatch_size, c.ppo.bootstrap_truncated), (8192, 2048, false));
+        assert_eq!((&c.rewards["re3"]["estimator"], &c.rewards["re3"]["rwd_norm"]), (&json!("kth"), &json!("rms")));
+        let p = c.rewards["ngu"]["update_proportion"].as_f64().unwrap();
+        assert!((p - 0.1).abs() < 1e-6, "{p}");
+        assert_eq!(c.rewards["icm"]["first_visit"], json!(false));
+        assert_eq!(c.rewards["e3b"]["unit_features"], json!(false));
+        for m in ["icm", "e3b", "re3"] {
+            assert_eq!(c.rewards[m]["obs_norm"], json!("none"), "{m}");
+        }
+        let default = resolve_request(&RunRequest::new("S(N,R,I,E)", "LockedRoom", 0)).unwrap();
+        assert_eq!((default.ppo.init, default.ppo.bootstrap_truncated), (PolicyInit::Cleanrl, true));
     }
 
     #[test]

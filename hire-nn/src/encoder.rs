@@ -217,24 +217,35 @@ pub struct EncoderOptions {
     pub kind: EncoderKind,
     /// Output size.
     pub latent: usize,
-    /// Init of every conv and linear layer.
+    /// Init of every conv layer.
     pub init: Init,
+    /// Init of the linear layers (`fc`, and the MLP's `fc0`): [`EncoderOptions::init`] too
+    /// unless set apart with [`EncoderOptions::linear_init`].
+    pub linear_init: Init,
     pub conv_impl: ConvImpl,
 }
 
 impl EncoderOptions {
     /// The kind's defaults (its latent and conv implementation), orthogonal init with gain sqrt 2.
     pub fn new(kind: EncoderKind) -> Self {
-        Self { kind, latent: kind.default_latent(), init: Init::relu(), conv_impl: kind.default_conv_impl() }
+        let init = Init::relu();
+        Self { kind, latent: kind.default_latent(), init, linear_init: init, conv_impl: kind.default_conv_impl() }
     }
     /// With another latent size.
     pub fn latent(mut self, latent: usize) -> Self {
         self.latent = latent;
         self
     }
-    /// With another init.
+    /// With another init, for every layer.
     pub fn init(mut self, init: Init) -> Self {
         self.init = init;
+        self.linear_init = init;
+        self
+    }
+    /// With another init for the linear layers only (the authors' library: convs at gain sqrt 2,
+    /// linear layers at gain 1; docs/faithfulness.md).
+    pub fn linear_init(mut self, init: Init) -> Self {
+        self.linear_init = init;
         self
     }
     /// With another conv implementation.
@@ -379,10 +390,10 @@ impl Encoder {
             return Err(Error::Invalid(format!("encoder `{kind}` produces no features for shape {shape:?}")));
         }
         let (hidden, fc) = if kind == EncoderKind::Mlp {
-            let hidden = b.linear("fc0", flat, 256, init)?;
-            (Some(hidden), b.linear("fc", 256, opts.latent, init)?)
+            let hidden = b.linear("fc0", flat, 256, opts.linear_init)?;
+            (Some(hidden), b.linear("fc", 256, opts.latent, opts.linear_init)?)
         } else {
-            (None, b.linear("fc", flat, opts.latent, init)?)
+            (None, b.linear("fc", flat, opts.latent, opts.linear_init)?)
         };
         let plain = plain_layers(&body, &hidden, &fc, shape, &opts).map(|l| (l, Arc::default()));
         let graph = impala_graph(&body, &fc, shape).map(|g| (g, Arc::default()));

@@ -10,6 +10,7 @@ use candle_core::{Device, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use hire_core::ObsSpace;
 use hire_nn::{Adam, AdamConfig, EncoderKind};
+use hire_ppo::PolicyInit;
 use hire_ppo::agent::Agent;
 use hire_ppo::loss::{LossCoefs, Minibatch, ppo_loss};
 use hire_ppo::rng::Pcg32;
@@ -29,7 +30,7 @@ fn bench(c: &mut Criterion) {
         if filter.as_deref().is_some_and(|f| !f.split(',').any(|x| x == name)) {
             continue;
         }
-        let agent = Agent::new(&space, 15, kind, 0, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
+        let agent = Agent::new(&space, 15, kind, 0, 1, 1.0, PolicyInit::Cleanrl, &dev, &mut Pcg32::new(0, 1)).unwrap();
         let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
         let len = space.len();
         let x = agent.input_from_vec((0..m * len).map(|i| (i % 11) as f32 / 11.0).collect(), m).unwrap();

@@ -8,6 +8,7 @@ use std::time::Instant;
 use candle_core::{Device, Tensor};
 use hire_core::ObsSpace;
 use hire_nn::{Adam, AdamConfig, EncoderKind};
+use hire_ppo::PolicyInit;
 use hire_ppo::agent::Agent;
 use hire_ppo::loss::{LossCoefs, Minibatch, ppo_loss};
 use hire_ppo::rng::Pcg32;
@@ -23,7 +24,7 @@ fn main() {
     let graph = std::env::args().nth(3).is_some_and(|a| a == "graph");
     let space =
         if kind == EncoderKind::Impala { ObsSpace::image(64, 64, 3, 255.0) } else { ObsSpace::image(7, 7, 3, 10.0) };
-    let agent = Agent::new(&space, 7, kind, 512, 1, 1.0, &dev, &mut Pcg32::new(0, 1)).unwrap();
+    let agent = Agent::new(&space, 7, kind, 512, 1, 1.0, PolicyInit::Cleanrl, &dev, &mut Pcg32::new(0, 1)).unwrap();
     let mut opt = Adam::new(&agent.varmap, AdamConfig { lr: 2.5e-4, eps: 1e-5, ..Default::default() }).unwrap();
     let x = agent.input_from_vec((0..m * space.len()).map(|i| (i % 11) as f32).collect(), m).unwrap();
     let batch = Minibatch {

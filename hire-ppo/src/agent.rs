@@ -1,9 +1,11 @@
 //! The actor-critic: a shared encoder with a categorical policy head and one or two value heads,
-//! initialised as CleanRL does (orthogonal: gain sqrt 2 in the encoder, 0.01 policy, 1.0 value).
+//! initialised as CleanRL does (orthogonal: gain sqrt 2 in the encoder, 0.01 policy, 1.0 value)
+//! or, with `init = "rllte"`, as the authors' library does (convs sqrt 2, every linear layer 1).
 
 use candle_core::{D, Device, Module, Result as CResult, Tensor};
 use candle_nn::VarMap;
 
+use crate::config::PolicyInit;
 use crate::rng::Pcg32;
 use hire_core::{ObsRef, ObsSpace, Result};
 use hire_nn::encoder::EncoderOptions;
@@ -28,7 +30,8 @@ impl std::fmt::Debug for Agent {
 }
 
 impl Agent {
-    /// Build with weights drawn from `rng`. `heads` is 1, or 2 for the two-head critic.
+    /// Build with weights drawn from `rng` as `init` says. `heads` is 1, or 2 for the two-head
+    /// critic.
     pub fn new(
         obs_space: &ObsSpace,
         actions: usize,
@@ -36,15 +39,21 @@ impl Agent {
         latent: usize,
         heads: usize,
         obs_scale: f32,
+        init: PolicyInit,
         device: &Device,
         rng: &mut Pcg32,
     ) -> Result<Self> {
         let varmap = VarMap::new();
         let mut b = Builder::new(&varmap, device, rng);
         let latent = if latent == 0 { kind.default_latent() } else { latent };
-        let encoder = Encoder::new(&mut b.pp("encoder"), &obs_space.shape, EncoderOptions::new(kind).latent(latent))?;
-        let policy = b.linear("policy", latent, actions, Init::Orthogonal { gain: 0.01 })?;
-        let value = b.linear("value", latent, heads, Init::Orthogonal { gain: 1.0 })?;
+        let unit = Init::Orthogonal { gain: 1.0 };
+        let (opts, policy_init) = match init {
+            PolicyInit::Cleanrl => (EncoderOptions::new(kind), Init::Orthogonal { gain: 0.01 }),
+            PolicyInit::Rllte => (EncoderOptions::new(kind).linear_init(unit), unit),
+        };
+        let encoder = Encoder::new(&mut b.pp("encoder"), &obs_space.shape, opts.latent(latent))?;
+        let policy = b.linear("policy", latent, actions, policy_init)?;
+        let value = b.linear("value", latent, heads, unit)?;
         Ok(Self {
             varmap,
             device: device.clone(),
@@ -166,9 +175,8 @@ mod tests {
     #[test]
     fn heads_are_initialised_small_policy_unit_value() {
         let mut rng = Pcg32::new(0, 1);
-        let a =
-            Agent::new(&ObsSpace::image(7, 7, 3, 10.0), 7, EncoderKind::Minigrid, 0, 2, 1.0, &Device::Cpu, &mut rng)
-                .unwrap();
+        let a = Agent::new(&space(), 7, EncoderKind::Minigrid, 0, 2, 1.0, PolicyInit::Cleanrl, &Device::Cpu, &mut rng)
+            .unwrap();
         let norm = |t: &Tensor| t.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap().sqrt();
         // Orthogonal rows: Frobenius norm = gain * sqrt(rows).
         assert!((norm(a.policy.weight()) - 0.01 * 7f32.sqrt()).abs() < 1e-4);
@@ -178,5 +186,34 @@ mod tests {
         assert_eq!((lp.len(), v.len()), (14, 4));
         // A near-uniform initial policy.
         assert!(lp.iter().all(|l| (l - (1.0f32 / 7.0).ln()).abs() < 0.05), "{lp:?}");
+    }
+
+    #[test]
+    fn rllte_init_scales_only_the_linear_layers() {
+        let build = |init| {
+            let mut rng = Pcg32::new(0, 1);
+            Agent::new(&space(), 7, EncoderKind::Minigrid, 0, 2, 1.0, init, &Device::Cpu, &mut rng).unwrap()
+        };
+        let (c, r) = (build(PolicyInit::Cleanrl), build(PolicyInit::Rllte));
+        let var = |a: &Agent, name: &str| -> Vec<f32> {
+            let data = a.varmap.data().lock().unwrap();
+            data[name].as_tensor().flatten_all().unwrap().to_vec1().unwrap()
+        };
+        // The same draws, scaled by the gains: convs alike (sqrt 2), the encoder's linear layer
+        // 1 / sqrt 2 of CleanRL's, the policy head 100x, the value head alike.
+        assert_eq!(var(&c, "encoder.conv1.weight"), var(&r, "encoder.conv1.weight"));
+        for (name, ratio) in [("encoder.fc.weight", 0.5f32.sqrt()), ("policy.weight", 100.0), ("value.weight", 1.0)] {
+            let (wc, wr) = (var(&c, name), var(&r, name));
+            assert_eq!(wc.len(), wr.len());
+            assert!(wc.iter().zip(&wr).all(|(a, b)| (a * ratio - b).abs() <= 1e-5 * b.abs().max(1e-3)), "{name}");
+        }
+        // So the first policy is not uniform: some state prefers some action.
+        let obs: Vec<u8> = (0..2 * 147).map(|i| (i * 7 % 11) as u8).collect();
+        let (lp, _) = r.act_host(&r.input(ObsRef::U8(&obs), 2).unwrap()).unwrap();
+        assert!(lp.iter().any(|l| (l - (1.0f32 / 7.0).ln()).abs() > 0.05), "{lp:?}");
+    }
+
+    fn space() -> ObsSpace {
+        ObsSpace::image(7, 7, 3, 10.0)
     }
 }

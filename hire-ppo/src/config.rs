@@ -62,6 +62,21 @@ pub enum IntNorm {
     None,
 }
 
+/// How the actor-critic's weights are drawn (`PpoConfig::init`). Both are orthogonal with zero
+/// biases; they differ in the gains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyInit {
+    /// CleanRL's ppo.py (the default): gain sqrt 2 in the encoder, 0.01 for the policy head and 1
+    /// for the value head, so the first policy is near uniform in every state.
+    #[default]
+    Cleanrl,
+    /// The authors' library (rllte's `orthogonal` init): convs at gain sqrt 2, every linear layer
+    /// at gain 1, the policy head too, so the first policy already prefers some actions in each
+    /// state (docs/faithfulness.md).
+    Rllte,
+}
+
 /// The policy encoder (`PpoConfig::network`): `auto` ([`EncoderKind::for_policy`] of the env's
 /// observation space) or a named encoder, as the reward modules' `encoder`.
 pub type Network = hire_nn::EncoderChoice;
@@ -146,6 +161,8 @@ pub struct PpoConfig {
     pub network: Network,
     /// Encoder output size (0 = the network's own).
     pub latent: usize,
+    /// Initial weights of the actor-critic: `cleanrl` (the default) or `rllte` (the authors').
+    pub init: PolicyInit,
     /// Observation multiplier; 0 = auto (1/255 when the space's high is 255, else 1).
     pub obs_scale: f64,
     /// Random-action warm-up steps per env for observation normalisers (0 = `20 * num_steps`).
@@ -221,6 +238,7 @@ impl PpoConfig {
             bootstrap_truncated: true,
             network: Network::Auto,
             latent: 0,
+            init: PolicyInit::Cleanrl,
             obs_scale: 0.0,
             warmup_steps: 0,
             threads: 0,
@@ -560,6 +578,11 @@ mod tests {
         assert_eq!(c.mixing, Mixing::Paper);
         let e = c.clone().set("mixing", "one-head").unwrap_err().to_string();
         assert!(e.contains("two-head") && e.contains("paper") && !e.contains('\n'), "{e}");
+        assert_eq!(c.init, PolicyInit::Cleanrl);
+        c.set("init", "rllte").unwrap();
+        assert_eq!(c.init, PolicyInit::Rllte);
+        let e = c.clone().set("init", "xavier").unwrap_err().to_string();
+        assert!(e.contains("cleanrl") && e.contains("rllte") && !e.contains('\n'), "{e}");
     }
 
     #[test]

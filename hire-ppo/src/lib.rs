@@ -45,7 +45,7 @@ pub mod rng;
 pub mod tensorboard;
 pub mod trainer;
 
-pub use config::{IntNorm, Mixing, Network, Phase, PpoConfig, RewardMode};
+pub use config::{IntNorm, Mixing, Network, Phase, PolicyInit, PpoConfig, RewardMode};
 pub use hire_nn::keep_freed_memory;
 pub use metrics::{ComponentMetric, CoverageMeans, EpisodeWindow, MetricsRecord, MetricsWriter, Timing};
 pub use policy::{Policy, load_policy};

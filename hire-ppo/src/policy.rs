@@ -95,7 +95,8 @@ impl Policy {
         };
         drop(tensors);
         let mut init_rng = Pcg32::new(cfg.seed, 1);
-        let mut agent = Agent::new(obs_space, actions, kind, cfg.latent, heads, scale, &device, &mut init_rng)?;
+        let mut agent =
+            Agent::new(obs_space, actions, kind, cfg.latent, heads, scale, cfg.init, &device, &mut init_rng)?;
         agent.varmap.load(&model).map_err(bad_model)?;
         let eval_rng = meta.state.map_or_else(|| Pcg32::new(cfg.seed, 3), |s| s.eval_rng);
         Ok(Self { config: cfg, agent, eval_rng, actions, obs_len: obs_space.len() })

@@ -100,7 +100,7 @@ impl Trainer {
         let device = hire_nn::device(hire_core::Device::Cpu)?;
         // Separate streams: weights, training (actions, shuffles), evaluation.
         let mut init_rng = Pcg32::new(cfg.seed, 1);
-        let agent = Agent::new(&space, actions, kind, cfg.latent, heads, scale, &device, &mut init_rng)?;
+        let agent = Agent::new(&space, actions, kind, cfg.latent, heads, scale, cfg.init, &device, &mut init_rng)?;
         let opt = Adam::new(&agent.varmap, AdamConfig { lr: cfg.lr, eps: cfg.adam_eps, ..Default::default() })?;
         let (t, n) = (cfg.num_steps, cfg.num_envs);
         let st = State {
