@@ -8,7 +8,8 @@ and `2 A_ext + 1 A_int` as the policy's advantage.
 
     python examples/python/ppo_hire.py --env MiniGrid-DoorKey-8x8-v0 --spec N --total-steps 1000000
 
-`--mixing paper` gives the paper's eq. (2) instead: `r = E + beta * f(I)` before GAE, one value
+The env's reward is weighed x10 (`--ext-scale`, as the preset's `ext_scale`). `--mixing paper
+--ext-scale 1` gives the paper's eq. (2) instead: `r = E + beta * f(I)` before GAE, one value
 head, episodic returns, advantages normalised per minibatch as CleanRL.
 """
 
@@ -70,6 +71,10 @@ class Args:
     """discount of the intrinsic stream (two-head)"""
     c_ext: float = 2.0
     c_int: float = 1.0
+    ext_scale: float = 10.0
+    """multiplier of the env's reward before GAE (hire's MiniGrid preset: 10; logged returns stay
+    the env's own). The advantage is not normalised with two heads, so this sets what the entropy
+    bonus weighs against a learnt path (hire's docs/study-log.md §21)"""
     norm_adv_bonus: bool = False
     """two-head: also normalise `c_ext A_ext + c_int A_int` per minibatch (hire: off, see below)"""
     warmup_steps: int = 0
@@ -297,7 +302,9 @@ if __name__ == "__main__":
         nextv = torch.cat([values[1:], last_value[None]], dim=0)  # V of the next row's obs
         ended = torch.maximum(terms, truncs)
         # extrinsic (or the paper's mixed) stream: episodic, truncation bootstraps from V(final obs)
-        ext_rew = rewards if two_head else rewards + beta * torch.from_numpy(r_int)
+        ext_rew = args.ext_scale * rewards
+        if not two_head:
+            ext_rew = ext_rew + beta * torch.from_numpy(r_int)
         nv_ext = torch.where(truncs.bool() & ~terms.bool(), final_values[..., 0], nextv[..., 0])
         adv_ext, ret_ext = gae(ext_rew, values[..., 0], nv_ext, terms, ended, args.gamma, args.gae_lambda)
         if two_head:
