@@ -219,8 +219,8 @@ pub struct EncoderOptions {
     pub latent: usize,
     /// Init of every conv layer.
     pub init: Init,
-    /// Init of the linear layers (`fc`, and the MLP's `fc0`): [`EncoderOptions::init`] too
-    /// unless set apart with [`EncoderOptions::linear_init`].
+    /// Init of the linear layers (`fc`, and the MLP's `fc0`): `init` too unless set apart with
+    /// the `linear_init` method.
     pub linear_init: Init,
     pub conv_impl: ConvImpl,
 }
