@@ -124,6 +124,14 @@ pub struct PpoConfig {
     pub clip_vloss: bool,
     pub vf_clip: f64,
     pub ent_coef: f64,
+    /// The advantage std at which `ent_coef` has its full weight (0 = always full, the
+    /// default). Where the policy's advantage is not normalised and the rollout's std is below
+    /// it, the entropy bonus shrinks in proportion: `ent_coef * min(1, std(A) / ent_ref_std)`
+    /// ([`PpoConfig::ent_coef_for`]). Before the first success the policy follows the bonus's
+    /// advantage alone, whose std is ~0.04 under two-head mixing, and a full entropy bonus keeps
+    /// it near uniform; after, the goal's advantage is past the reference and nothing changes
+    /// (docs/study-log.md §21, probe 8).
+    pub ent_ref_std: f64,
     pub vf_coef: f64,
     pub max_grad_norm: f64,
     pub adam_eps: f64,
@@ -220,6 +228,7 @@ impl PpoConfig {
             clip_vloss: true,
             vf_clip: 0.1,
             ent_coef: 0.01,
+            ent_ref_std: 0.0,
             vf_coef: 0.5,
             max_grad_norm: 0.5,
             adam_eps: 1e-5,
@@ -412,6 +421,18 @@ impl PpoConfig {
         self.norm_adv && (heads == 1 || mode != RewardMode::Mixed || self.norm_adv_bonus)
     }
 
+    /// The entropy coefficient of an update whose rollout advantage has std `adv_std`:
+    /// `ent_coef * min(1, adv_std / ent_ref_std)` where the advantage reaches the policy
+    /// unnormalised and `ent_ref_std > 0`, `ent_coef` otherwise. A normalised advantage has
+    /// unit std whatever `adv_std` is, so there the bonus keeps the weight CleanRL gives it.
+    pub fn ent_coef_for(&self, adv_std: f32, heads: usize, mode: RewardMode) -> f64 {
+        if self.ent_ref_std <= 0.0 || self.normalises_advantages(heads, mode) {
+            return self.ent_coef;
+        }
+        let std = if adv_std.is_finite() { adv_std as f64 } else { self.ent_ref_std };
+        self.ent_coef * (std / self.ent_ref_std).min(1.0)
+    }
+
     /// `beta_u = beta0 * (1 - kappa)^u`.
     pub fn beta(&self, update: u64) -> f64 {
         self.beta0 * (1.0 - self.kappa).powf(update as f64)
@@ -468,6 +489,7 @@ impl PpoConfig {
         }
         let non_negative = [
             ("ent_coef", self.ent_coef),
+            ("ent_ref_std", self.ent_ref_std),
             ("vf_coef", self.vf_coef),
             ("beta0", self.beta0),
             ("target_kl", self.target_kl),
@@ -537,6 +559,22 @@ mod tests {
             );
         }
         assert!(PpoConfig::preset("atari").unwrap_err().to_string().contains("minigrid, procgen, ale5"));
+    }
+
+    #[test]
+    fn the_entropy_bonus_shrinks_with_a_small_unnormalised_advantage_only() {
+        let mut c = PpoConfig::minigrid();
+        let two = |c: &PpoConfig, std: f32| c.ent_coef_for(std, 2, RewardMode::Mixed);
+        assert_eq!((two(&c, 0.04), two(&c, 3.0)), (0.01, 0.01), "off by default");
+        c.set("ent_ref_std", "0.4").unwrap();
+        assert!((two(&c, 0.04) - 0.001).abs() < 1e-9, "0.04 / 0.4 of the full weight: {}", two(&c, 0.04));
+        assert_eq!((two(&c, 0.4), two(&c, 1.5)), (0.01, 0.01), "never more than ent_coef");
+        assert_eq!(two(&c, f32::NAN), 0.01, "a non-finite std leaves the weight as it is");
+        assert_eq!(c.ent_coef_for(0.04, 1, RewardMode::Mixed), 0.01, "one head: the advantage is normalised");
+        assert_eq!(c.ent_coef_for(0.04, 2, RewardMode::Intrinsic), 0.01, "pre-training normalises too");
+        c.set("norm_adv_bonus", "true").unwrap();
+        assert_eq!(two(&c, 0.04), 0.01, "a normalised mixed advantage has unit std");
+        assert!(c.set("ent_ref_std", "-1").unwrap_err().to_string().contains("`ent_ref_std`"));
     }
 
     #[test]
