@@ -365,15 +365,16 @@ impl PpoConfig {
         toml::to_string(self).map_err(|e| Error::Config(e.to_string()))
     }
 
-    /// The PPO loss's coefficients. Value clipping is the extrinsic head's only: a second,
-    /// intrinsic head is unclipped (`crate::loss`).
-    pub fn loss_coefs(&self) -> LossCoefs {
+    /// The PPO loss's coefficients for an update whose rollout advantage has std `adv_std`
+    /// (the entropy weight is [`PpoConfig::ent_coef_for`]'s). Value clipping is the extrinsic
+    /// head's only: a second, intrinsic head is unclipped (`crate::loss`).
+    pub fn loss_coefs(&self, adv_std: f32, heads: usize, mode: RewardMode) -> LossCoefs {
         LossCoefs {
             clip_coef: self.clip_coef,
             clip_vloss: self.clip_vloss,
             vf_clip: self.vf_clip,
             clipped_heads: 1,
-            ent_coef: self.ent_coef,
+            ent_coef: self.ent_coef_for(adv_std, heads, mode),
             vf_coef: self.vf_coef,
         }
     }

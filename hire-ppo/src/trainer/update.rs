@@ -153,8 +153,7 @@ impl Trainer {
         let Trainer { cfg, hook, agent, opt, st, rollout, logp, values, .. } = self;
         let (cfg, rollout) = (&*cfg, &*rollout);
         let jobs = if use_hook { hook.update_jobs(rollout) } else { Vec::new() };
-        let mut coefs = cfg.loss_coefs();
-        coefs.ent_coef = cfg.ent_coef_for(adv_std, agent.heads(), st.mode);
+        let coefs = cfg.loss_coefs(adv_std, agent.heads(), st.mode);
         let mut learner = Learner { cfg, agent, opt, mode: st.mode, rollout, logp, values, coefs };
         let rng = &mut st.rng;
         let epochs = || -> Result<Fit> {
